@@ -1,0 +1,6 @@
+"""Reproductions of the paper's tables and figures; each module adds one `experiment NAME`."""
+
+#: Modules with `add_parser(subparsers)`, one per experiment.
+EXPERIMENT_MODULES = [
+    "drone_energy.experiments.paper_comparison",
+]

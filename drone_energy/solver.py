@@ -1,0 +1,344 @@
+"""Dynamic programming for the belief MDP of SPEC.md section 3.
+
+* `solve_exact`: backward induction on a fine grid of the belief mean, with the
+  closed-form expected step cost and the Gaussian belief transition. Bounds:
+  the grid covers [x_min, x_max] (default [-30, 130]); the value function is
+  extended linearly beyond both ends, which is exact below s_t (slope -c, the
+  drone charges) and a close approximation above (no charge, h linear).
+  Besides the nominal variance schedule it tabulates (s, S) for inflated
+  variances sigma_t^2 + j sigma_D^2 (j = 1..miss_levels), by one-step lookahead
+  on the nominal continuation value, for predict-only steps.
+* `solve_stationary`: the infinite-horizon discounted problem at the
+  stationary variance, by value iteration (one (s, S) pair).
+* `solve_discretized`: the paper's Approach 4, grid {D, 2D, ..., 100} with
+  normal-CDF cell transitions, solved by backward induction over T steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import ndtr
+
+from drone_energy import belief
+from drone_energy.model import FULL, ModelParams, expected_holding_cost
+
+
+@dataclass
+class Solution:
+    """A solved (s_t, S_t) table and what it took to get it."""
+
+    params: ModelParams
+    method: str
+    s: np.ndarray  # (T, J): reorder threshold; -inf where no charge is ever optimal
+    S: np.ndarray  # (T, J): order-up-to level
+    var_levels: np.ndarray  # (T, J): belief variance each column is for; column 0 nominal
+    sigma2: np.ndarray  # (T,) nominal belief variances
+    value: float  # E V_0 over the law of xhat_0 (model value of the method)
+    solve_seconds: float
+    structure_ok: np.ndarray  # (T,) the grid decision is an (s, S) rule at step t
+    grid: np.ndarray | None = None
+    values: np.ndarray | None = field(default=None, repr=False)  # (T+1, n) V_t on grid
+    costs_to_go: np.ndarray | None = field(default=None, repr=False)  # (T, n) G_t on grid
+    info: dict = field(default_factory=dict)
+
+    def thresholds(self) -> list[dict]:
+        """Nominal (s_t, S_t) as a list of {"t", "s", "S"} (s None: never charge)."""
+        return [
+            {"t": t, "s": _finite_or_none(self.s[t, 0]), "S": float(self.S[t, 0])}
+            for t in range(self.s.shape[0])
+        ]
+
+
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def make_grid(x_min: float, x_max: float, dx: float) -> np.ndarray:
+    if not dx > 0:
+        raise ValueError(f"grid step must be > 0, got {dx}")
+    if not x_min < FULL < x_max:
+        raise ValueError(f"the grid [{x_min}, {x_max}] must contain {FULL} strictly inside")
+    n = int(round((x_max - x_min) / dx)) + 1
+    grid = x_min + dx * np.arange(n)
+    # Put 100 exactly on the grid when dx divides it, so that "charge to full" is representable.
+    i100 = int(round((FULL - x_min) / dx))
+    if abs(grid[i100] - FULL) < 1e-9 * max(1.0, dx):
+        grid[i100] = FULL
+    return grid
+
+
+def _extend_linear(f: np.ndarray, pad: int) -> np.ndarray:
+    """Pad f on both sides by linear extrapolation of its end slopes."""
+    if pad <= 0:
+        return f
+    k = np.arange(1, pad + 1)
+    left = f[0] - (f[1] - f[0]) * k[::-1]
+    right = f[-1] + (f[-1] - f[-2]) * k
+    return np.concatenate([left, f, right])
+
+
+def _interp_linear(xq: np.ndarray, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """np.interp with linear extrapolation beyond both ends (uniform grid x)."""
+    out = np.interp(xq, x, f)
+    lo, hi = xq < x[0], xq > x[-1]
+    if lo.any():
+        out[lo] = f[0] + (f[1] - f[0]) / (x[1] - x[0]) * (xq[lo] - x[0])
+    if hi.any():
+        out[hi] = f[-1] + (f[-1] - f[-2]) / (x[-1] - x[-2]) * (xq[hi] - x[-1])
+    return out
+
+
+def gaussian_smooth(f: np.ndarray, dx: float, var: float) -> np.ndarray:
+    """E f(x + w), w ~ N(0, var), on a uniform grid, with linear extension at the ends."""
+    if var <= 0:
+        return f.copy()
+    sd = math.sqrt(var)
+    half = max(1, int(math.ceil(7.0 * sd / dx)))
+    offsets = dx * np.arange(-half, half + 1)
+    kernel = np.exp(-0.5 * (offsets / sd) ** 2)
+    kernel /= kernel.sum()
+    return np.convolve(_extend_linear(f, half), kernel, mode="valid")
+
+
+@dataclass
+class _Decision:
+    value: np.ndarray  # V on the grid
+    s: float
+    S: float
+    structure_ok: bool
+
+
+def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int) -> _Decision:
+    """V(x) = -c x + min(G(x), K + min_{x < y <= 100} G(y)) and the (s, S) it implies."""
+    n = grid.size
+    reachable = g[: i100 + 1]
+    # best_after[i] = min_{i < j <= i100} G[j]
+    suffix = np.minimum.accumulate(reachable[::-1])[::-1]
+    best_after = np.full(n, np.inf)
+    best_after[:i100] = suffix[1:]
+    charge = p.fixed_cost + best_after < g
+    value = -p.unit_cost * grid + np.minimum(g, p.fixed_cost + best_after)
+
+    j_star = int(np.argmin(reachable))
+    S = _refine_min(grid, reachable, j_star)
+    g_min = float(reachable[j_star])
+    # (s, S) structure on [x_min, 100]: charging exactly on a prefix of the grid.
+    c = charge[: i100 + 1]
+    n_charge = int(c.sum())
+    structure_ok = bool(c[:n_charge].all()) if n_charge else True
+    if n_charge == 0:
+        s = -math.inf
+    else:
+        last = int(np.flatnonzero(c)[-1])
+        structure_ok = structure_ok and grid[last] < S
+        if last + 1 <= i100:
+            # crossing of G(x) = K + min G between grid[last] and grid[last + 1]
+            f0 = g[last] - (p.fixed_cost + g_min)
+            f1 = g[last + 1] - (p.fixed_cost + g_min)
+            frac = f0 / (f0 - f1) if f0 != f1 else 0.5
+            s = float(grid[last] + np.clip(frac, 0.0, 1.0) * (grid[last + 1] - grid[last]))
+        else:
+            s = FULL
+    return _Decision(value, s, S, structure_ok)
+
+
+def _refine_min(grid: np.ndarray, g: np.ndarray, j: int) -> float:
+    """Parabolic refinement of a grid argmin, kept within its neighbours and <= 100."""
+    if 0 < j < g.size - 1:
+        denom = g[j - 1] - 2 * g[j] + g[j + 1]
+        if denom > 0:
+            shift = 0.5 * (g[j - 1] - g[j + 1]) / denom
+            return float(min(FULL, grid[j] + np.clip(shift, -0.5, 0.5) * (grid[1] - grid[0])))
+    return float(grid[j])
+
+
+def _cost_to_go(p: ModelParams, grid: np.ndarray, var: float, w_next: np.ndarray) -> np.ndarray:
+    """G(y) = c y + L(y) + alpha E V_{t+1}(y - Dbar + w); w_next = E V_{t+1}(. + w) on the grid."""
+    step = expected_holding_cost(p, grid - p.mean_consumption, var + p.sd_consumption**2)
+    cont = _interp_linear(grid - p.mean_consumption, grid, w_next)
+    return p.unit_cost * grid + step + p.discount * cont
+
+
+def expected_initial_value(p: ModelParams, grid: np.ndarray, v0: np.ndarray) -> float:
+    """E V_0(xhat_0), xhat_0 ~ N(xbar0, k0^2 (sx0^2 + se^2)), by quadrature on a fine grid."""
+    m, var = belief.initial_mean_law(p)
+    if var <= 0:
+        return float(_interp_linear(np.array([m]), grid, v0)[0])
+    sd = math.sqrt(var)
+    # Gauss-Hermite on the piecewise-smooth V_0 is poor at the kink s_0: use a dense rule.
+    xs = m + sd * np.linspace(-9.0, 9.0, 36001)
+    w = np.exp(-0.5 * ((xs - m) / sd) ** 2)
+    return float(np.sum(w * _interp_linear(xs, grid, v0)) / np.sum(w))
+
+
+def solve_exact(
+    p: ModelParams,
+    dx: float = 0.05,
+    x_min: float = -30.0,
+    x_max: float = 130.0,
+    miss_levels: int = 6,
+    keep_arrays: bool = False,
+) -> Solution:
+    """Backward induction on the belief mean (SPEC.md section 3)."""
+    start = time.perf_counter()
+    grid = make_grid(x_min, x_max, dx)
+    i100 = int(np.searchsorted(grid, FULL + 1e-9) - 1)
+    T = p.horizon
+    sigma2 = belief.nominal_variances(p)
+    J = 1 + max(0, int(miss_levels))
+    s = np.empty((T, J))
+    S = np.empty((T, J))
+    var_levels = sigma2[:, None] + p.sd_consumption**2 * np.arange(J)[None, :]
+    ok = np.empty(T, dtype=bool)
+    values = np.empty((T + 1, grid.size)) if keep_arrays else None
+    gs = np.empty((T, grid.size)) if keep_arrays else None
+    v_next = np.zeros(grid.size)
+    if keep_arrays:
+        values[T] = v_next
+    for t in range(T - 1, -1, -1):
+        for j in range(J):
+            var = float(var_levels[t, j])
+            q = float(belief.transition_variance(p, var))
+            w_next = gaussian_smooth(v_next, dx, q) if t < T - 1 else np.zeros(grid.size)
+            g = _cost_to_go(p, grid, var, w_next)
+            d = _decide(p, grid, g, i100)
+            s[t, j], S[t, j] = d.s, d.S
+            if j == 0:
+                ok[t] = d.structure_ok
+                nominal = d
+                if keep_arrays:
+                    gs[t] = g
+        v_next = nominal.value
+        if keep_arrays:
+            values[t] = v_next
+    value = expected_initial_value(p, grid, v_next)
+    return Solution(
+        params=p,
+        method=f"exact dx={dx:g}",
+        s=s,
+        S=S,
+        var_levels=var_levels,
+        sigma2=sigma2,
+        value=value,
+        solve_seconds=time.perf_counter() - start,
+        structure_ok=ok,
+        grid=grid if keep_arrays else None,
+        values=values,
+        costs_to_go=gs,
+        info={"dx": dx, "x_min": x_min, "x_max": x_max},
+    )
+
+
+def solve_stationary(
+    p: ModelParams,
+    dx: float = 0.05,
+    x_min: float = -30.0,
+    x_max: float = 130.0,
+    tol: float = 1e-9,
+    max_iter: int = 20000,
+) -> Solution:
+    """Infinite-horizon discounted (s, S) at the stationary belief variance.
+
+    For missions longer than T: value iteration on V = min(...) with the
+    stationary sigma^2 (the filter reaches it within a few steps). The table
+    has one row per step of p.horizon, all equal, so it plugs into the same
+    policy class; a policy built from it clamps t to the last row.
+    """
+    start = time.perf_counter()
+    grid = make_grid(x_min, x_max, dx)
+    i100 = int(np.searchsorted(grid, FULL + 1e-9) - 1)
+    var = belief.stationary_variance(p)
+    q = float(belief.transition_variance(p, var))
+    v = np.zeros(grid.size)
+    iterations = 0
+    converged = False
+    # Convergence of the sup-norm change is geometric with ratio alpha.
+    while iterations < max_iter and not converged:
+        iterations += 1
+        g = _cost_to_go(p, grid, var, gaussian_smooth(v, dx, q))
+        d = _decide(p, grid, g, i100)
+        delta = float(np.max(np.abs(d.value - v)))
+        v = d.value
+        converged = delta < tol * max(1.0, float(np.max(np.abs(v))))
+    T = p.horizon
+    value = expected_initial_value(p, grid, v)
+    return Solution(
+        params=p,
+        method=f"stationary dx={dx:g}",
+        s=np.full((T, 1), d.s),
+        S=np.full((T, 1), d.S),
+        var_levels=np.full((T, 1), var),
+        sigma2=np.full(T, var),
+        value=value,
+        solve_seconds=time.perf_counter() - start,
+        structure_ok=np.full(T, d.structure_ok),
+        grid=grid,
+        values=v[None, :],
+        info={"dx": dx, "iterations": iterations, "stationary_variance": var, "converged": converged},
+    )
+
+
+def solve_discretized(p: ModelParams, cell: float = 0.5) -> Solution:
+    """The paper's Approach 4: belief means on {D, 2D, ..., 100}, normal-CDF transitions.
+
+    A state is a grid level; charging moves to a higher grid level; the next
+    belief mean y - Dbar + w falls in a cell [x_k - D/2, x_k + D/2) (the end
+    cells absorb the tails). The step cost is the same closed form as the
+    exact solver. The policy for a continuous belief mean is that of the
+    nearest level, i.e. s_t is the midpoint between the last charging level
+    and the next one.
+    """
+    if not cell > 0 or cell > FULL / 2:
+        raise ValueError(f"cell size D must lie in (0, 50], got {cell}")
+    start = time.perf_counter()
+    n = int(math.floor(FULL / cell + 1e-9))
+    levels = cell * np.arange(1, n + 1)
+    edges = np.concatenate([[-np.inf], levels[:-1] + cell / 2, [np.inf]])
+    T = p.horizon
+    sigma2 = belief.nominal_variances(p)
+    s = np.empty((T, 1))
+    S = np.empty((T, 1))
+    ok = np.empty(T, dtype=bool)
+    v_next = np.zeros(n)
+    upper = np.triu(np.ones((n, n), dtype=bool), k=1)  # j > i
+    for t in range(T - 1, -1, -1):
+        var = float(sigma2[t])
+        q = float(belief.transition_variance(p, var))
+        mean_next = levels - p.mean_consumption
+        cdf = ndtr((edges[None, :] - mean_next[:, None]) / math.sqrt(q))
+        trans = np.diff(cdf, axis=1)  # (n from, n to)
+        step = expected_holding_cost(p, mean_next, var + p.sd_consumption**2)
+        cont = trans @ v_next if t < T - 1 else np.zeros(n)
+        g = p.unit_cost * levels + step + p.discount * cont
+        best_after = np.where(upper, g[None, :], np.inf).min(axis=1)
+        charge = p.fixed_cost + best_after < g
+        v_next = -p.unit_cost * levels + np.minimum(g, p.fixed_cost + best_after)
+        j_star = int(np.argmin(g))
+        S[t, 0] = levels[j_star]
+        n_charge = int(charge.sum())
+        ok[t] = bool(charge[:n_charge].all()) if n_charge else True
+        if n_charge == 0:
+            s[t, 0] = -math.inf
+        else:
+            last = int(np.flatnonzero(charge)[-1])
+            ok[t] = ok[t] and levels[last] < S[t, 0]
+            s[t, 0] = levels[last] + cell / 2 if last + 1 < n else FULL
+    m0, var0 = belief.initial_mean_law(p)
+    p0 = np.diff(ndtr((edges - m0) / math.sqrt(max(var0, 1e-300))))
+    return Solution(
+        params=p,
+        method=f"discretized D={cell:g}",
+        s=s,
+        S=S,
+        var_levels=sigma2[:, None].copy(),
+        sigma2=sigma2,
+        value=float(p0 @ v_next),
+        solve_seconds=time.perf_counter() - start,
+        structure_ok=ok,
+        grid=levels,
+        info={"cell": cell, "levels": n},
+    )

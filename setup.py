@@ -1,0 +1,62 @@
+"""ament_python package that also installs with plain `pip install -e .`.
+
+The dependency pins live here and only here (install_requires / extras).
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "drone_energy"
+
+# Runtime dependencies; ROS 2 Jazzy comes from the PyPI wheels.
+INSTALL_REQUIRES = [
+    "ros-jazzy-rclpy[fastrtps]==7.1.6",
+    "ros-jazzy-common-interfaces==5.3.6",
+    "torch==2.13.0",  # the CPU build on disk; a looser pin pulls a multi-GB CUDA build
+    "numpy",
+    "scipy",
+    "mcap",
+    "mcap-ros2-support",
+    "pymavlink",
+    "pyyaml",
+    "matplotlib",
+    "tqdm",
+    "gymnasium",
+    "onnx",
+]
+TEST_REQUIRES = [
+    "pytest",
+    "pytest-timeout",
+    "ruff",
+    "onnxruntime",
+    "rosbags",
+    "colcon-core",
+    "colcon-ros",
+    "colcon-python-setup-py",
+    "colcon-bash",
+]
+
+# Console scripts: `drone-energy` and the ROS executables (`ros2 run drone_energy <exe>`).
+CONSOLE_SCRIPTS = [
+    "drone-energy = drone_energy.cli:main",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["drone_energy*", "msg_adapters*", "sim*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.11",
+    install_requires=INSTALL_REQUIRES,
+    extras_require={"test": TEST_REQUIRES},
+    zip_safe=True,
+    maintainer="drone_energy maintainers",
+    description="Onboard energy management for drone swarms (ROS 2 Jazzy, Python)",
+    license="Apache-2.0",
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)

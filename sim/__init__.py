@@ -1,0 +1,1 @@
+"""Simulators: the ROS sim_node and the MAVLink autopilot emulator (for tests)."""
