@@ -156,11 +156,20 @@ def _refine_min(grid: np.ndarray, g: np.ndarray, j: int) -> float:
     return float(grid[j])
 
 
-def _cost_to_go(p: ModelParams, grid: np.ndarray, var: float, w_next: np.ndarray) -> np.ndarray:
-    """G(y) = c y + L(y) + alpha E V_{t+1}(y - Dbar + w); w_next = E V_{t+1}(. + w) on the grid."""
-    step = expected_holding_cost(p, grid - p.mean_consumption, var + p.sd_consumption**2)
-    cont = _interp_linear(grid - p.mean_consumption, grid, w_next)
-    return p.unit_cost * grid + step + p.discount * cont
+def _cost_to_go(
+    p: ModelParams, grid: np.ndarray, var: float, w_next: np.ndarray, cache: dict | None = None
+) -> np.ndarray:
+    """G(y) = c y + L(y) + alpha E V_{t+1}(y - Dbar + w); w_next = E V_{t+1}(. + w) on the grid.
+
+    `cache` maps a belief variance to c y + L(y): the variance schedule reaches its
+    fixed point within a few steps, so most steps reuse the same array.
+    """
+    immediate = cache.get(var) if cache is not None else None
+    if immediate is None:
+        immediate = p.unit_cost * grid + expected_holding_cost(p, grid - p.mean_consumption, var + p.sd_consumption**2)
+        if cache is not None:
+            cache[var] = immediate
+    return immediate + p.discount * _interp_linear(grid - p.mean_consumption, grid, w_next)
 
 
 def expected_initial_value(p: ModelParams, grid: np.ndarray, v0: np.ndarray) -> float:
@@ -197,6 +206,7 @@ def solve_exact(
     values = np.empty((T + 1, grid.size)) if keep_arrays else None
     gs = np.empty((T, grid.size)) if keep_arrays else None
     v_next = np.zeros(grid.size)
+    immediate: dict[float, np.ndarray] = {}
     if keep_arrays:
         values[T] = v_next
     for t in range(T - 1, -1, -1):
@@ -204,7 +214,7 @@ def solve_exact(
             var = float(var_levels[t, j])
             q = float(belief.transition_variance(p, var))
             w_next = gaussian_smooth(v_next, dx, q) if t < T - 1 else np.zeros(grid.size)
-            g = _cost_to_go(p, grid, var, w_next)
+            g = _cost_to_go(p, grid, var, w_next, immediate)
             d = _decide(p, grid, g, i100)
             s[t, j], S[t, j] = d.s, d.S
             if j == 0:
@@ -254,12 +264,13 @@ def solve_stationary(
     var = belief.stationary_variance(p)
     q = float(belief.transition_variance(p, var))
     v = np.zeros(grid.size)
+    immediate: dict[float, np.ndarray] = {}
     iterations = 0
     converged = False
     # Convergence of the sup-norm change is geometric with ratio alpha.
     while iterations < max_iter and not converged:
         iterations += 1
-        g = _cost_to_go(p, grid, var, gaussian_smooth(v, dx, q))
+        g = _cost_to_go(p, grid, var, gaussian_smooth(v, dx, q), immediate)
         d = _decide(p, grid, g, i100)
         delta = float(np.max(np.abs(d.value - v)))
         v = d.value
