@@ -38,11 +38,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _thr(sol: Solution, t: int) -> str:
+def _thr(sol: Solution | TablePolicy, t: int) -> str:
     if t >= sol.s.shape[0]:
         return "-"
     s = sol.s[t, 0]
     return f"({'never' if not math.isfinite(s) else f'{s:.2f}'}, {sol.S[t, 0]:.2f})"
+
+
+def paper_threshold_policy(params) -> TablePolicy:
+    """The paper's reported (s_t, S_t) at t = 0, 25, 45, interpolated linearly in t (held beyond)."""
+    t = np.arange(params.horizon)
+    known = sorted(PAPER_THRESHOLDS)
+    s = np.interp(t, known, [PAPER_THRESHOLDS[k][0] for k in known])
+    S = np.interp(t, known, [PAPER_THRESHOLDS[k][1] for k in known])
+    return TablePolicy(s[:, None], S[:, None], np.zeros((params.horizon, 1)), params, name="paper thresholds")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         ev = evaluate(params, TablePolicy.from_solution(sol, f"discretized D={cell:g}"), draws=draws)
         rows.append((f"Discretization D={cell:g}", sol, ev, PAPER_ROWS.get(cell)))
     rows.append((f"Exact DP dx={options.get('dx', 0.05):g} (ours)", exact, exact_eval, None))
+    paper_policy = paper_threshold_policy(params)
+    rows.append(("Paper's (s_t,S_t) in the stated model", paper_policy, evaluate(params, paper_policy, draws=draws), None))
     fs = evaluate(params, FailsafePolicy(30.0), draws=draws)
 
     fields = ["approach", "paper_time_s", "paper_cost", "paper_se", "paper_critical", "solve_time_s", "model_value",
@@ -72,8 +83,8 @@ def run(args: argparse.Namespace) -> int:
             "paper_cost": paper["cost"] if paper else "",
             "paper_se": paper["se"] if paper else "",
             "paper_critical": paper["critical"] if paper else "",
-            "solve_time_s": round(sol.solve_seconds, 4),
-            "model_value": round(sol.value, 3),
+            "solve_time_s": round(sol.solve_seconds, 4) if isinstance(sol, Solution) else "",
+            "model_value": round(sol.value, 3) if isinstance(sol, Solution) else "",
             "test_cost": round(ev.mean, 3),
             "se": round(ev.stderr, 3),
             "gap_to_exact": round(pair.diff_mean, 3),
@@ -158,7 +169,9 @@ Paper's thresholds: {pt}. Ours (exact DP): t=0 {_thr(exact, 0)}, t=25 {_thr(exac
   parameters. The *undiscounted* 50-step cost of the optimal policy is
   {exact_eval.undiscounted_mean:.1f}, the same order as the paper's figures, so the paper
   may have reported undiscounted sums; we cannot confirm it from the text.
-* **The thresholds are about (23, 36), not (28, 85) -> (42, 72).** With these costs,
+* **The thresholds are about (23, 36), not (28, 85) -> (42, 72).** The paper's own
+  thresholds (interpolated between t = 0, 25, 45) cost {table[-1]['test_cost']} in the stated
+  model, {table[-1]['gap_to_exact']} above the optimum on the same draws. With these costs,
   charging to 85 pays beta_h = 0.1 per % per step to carry charge that is not needed
   for many steps, while K = 5 per landing is cheap. The optimal S_t is nearly flat
   over the mission and drops only in the last steps; s_t does not rise towards the end.
