@@ -10,9 +10,7 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -22,24 +20,12 @@ from pathlib import Path
 
 import pytest
 
+from drone_energy.domain import claim_domain
+
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _claim_domain() -> tuple[int, object]:
-    lo, hi = (int(v) for v in os.environ.get("DRONE_ENERGY_DOMAIN_RANGE", "1-100").split("-"))
-    ids = list(range(lo, hi + 1))
-    random.Random(os.getpid() ^ time.time_ns()).shuffle(ids)
-    for domain in ids:
-        handle = open(f"/tmp/drone_energy_ros_domain_{domain}.lock", "w")  # noqa: SIM115 - held for the session
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            return domain, handle
-        except OSError:
-            handle.close()
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in {lo}-{hi}")
-
-
-_DOMAIN, _DOMAIN_LOCK = _claim_domain()
+_DOMAIN, _DOMAIN_LOCK = claim_domain()
 os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)

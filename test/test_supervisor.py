@@ -1,0 +1,169 @@
+"""The process supervisor: staggered SIGINT, SIGKILL after a grace period, no orphans, /dev/shm clean-up.
+
+Plain child processes for the signal logic and real rclpy participants (localhost
+discovery and a Fast DDS discovery server) for the shared-memory files.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+from drone_energy.supervisor import SHM_DIR, Supervisor, start_discovery_server
+
+HERE = Path(__file__).resolve().parent
+PARTICIPANT = str(HERE / "rclpy_participant.py")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is dead for our purpose (its parent has not reaped it yet).
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ", 1)[1][0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+SIGINT_CHILD = textwrap.dedent("""
+    import signal, sys, time
+    def on_int(signum, frame):
+        with open(sys.argv[1], "a") as f:
+            f.write(f"{time.monotonic()}\\n")
+        sys.exit(0)
+    signal.signal(signal.SIGINT, on_int)
+    print("up", flush=True)
+    while True:
+        time.sleep(1)
+""")
+
+STUBBORN_CHILD = textwrap.dedent("""
+    import signal, subprocess, sys, time
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    code = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(600)"
+    grandchild = subprocess.Popen([sys.executable, "-c", code])
+    print(grandchild.pid, flush=True)
+    while True:
+        time.sleep(1)
+""")
+
+
+def test_stop_all_sends_staggered_sigint(tmp_path, wait_until):
+    stamps = tmp_path / "stamps"
+    with Supervisor(tmp_path / "logs", grace=5.0, stagger=0.05) as sup:
+        kids = [sup.start(f"c{i}", [sys.executable, "-c", SIGINT_CHILD, str(stamps)]) for i in range(5)]
+        wait_until(lambda: all("up" in k.log_path.read_text() for k in kids), what="children up")
+        report = sup.stop_all()
+    assert report.killed == []
+    assert all(code == 0 for code in report.returncodes.values())
+    times = sorted(float(v) for v in stamps.read_text().split())
+    assert len(times) == 5
+    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+    assert min(gaps) >= 0.04, gaps  # 50 ms apart, never all at once
+
+
+def test_sigkill_after_grace_takes_the_process_group(tmp_path, wait_until):
+    with Supervisor(tmp_path / "logs", grace=0.5) as sup:
+        child = sup.start("stubborn", [sys.executable, "-c", STUBBORN_CHILD])
+        grandchild = int(wait_until(lambda: child.log_path.read_text().strip(), what="grandchild pid"))
+        report = sup.stop_all()
+    assert report.killed == ["stubborn"]
+    assert report.returncodes["stubborn"] == -signal.SIGKILL
+    wait_until(lambda: not _pid_alive(grandchild), timeout=5, what="grandchild gone")
+
+
+def test_children_die_with_a_killed_supervisor(tmp_path, wait_until):
+    """kill -9 of the runner itself: PR_SET_PDEATHSIG still takes the children down."""
+    runner = textwrap.dedent(f"""
+        import sys, time
+        from drone_energy.supervisor import Supervisor
+        sup = Supervisor({str(tmp_path / 'logs')!r})
+        kids = [sup.start(f"k{{i}}", [sys.executable, "-c", "import time; time.sleep(600)"]) for i in range(3)]
+        print(" ".join(str(k.pid) for k in kids), flush=True)
+        time.sleep(600)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", runner], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        assert len(pids) == 3 and all(_pid_alive(p) for p in pids)
+        proc.kill()
+        proc.wait(timeout=10)
+        wait_until(lambda: not any(_pid_alive(p) for p in pids), timeout=10, what="children gone")
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_sigterm_to_runner_stops_children_in_order(tmp_path, wait_until):
+    stamps = tmp_path / "stamps"
+    runner = textwrap.dedent(f"""
+        import sys, time
+        from drone_energy.supervisor import Supervisor, Terminated, terminate_raises
+        with terminate_raises():
+            try:
+                with Supervisor({str(tmp_path / 'logs')!r}, grace=5) as sup:
+                    kids = [sup.start(f"k{{i}}", [sys.executable, "-c", {SIGINT_CHILD!r}, {str(stamps)!r}])
+                            for i in range(3)]
+                    print(" ".join(str(k.pid) for k in kids), flush=True)
+                    time.sleep(600)
+            except Terminated:
+                print("terminated", flush=True)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", runner], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        wait_until(lambda: all((tmp_path / "logs" / f"k{i}.log").read_text() for i in range(3)), what="children up")
+        proc.send_signal(signal.SIGTERM)
+        assert proc.stdout.readline().strip() == "terminated"
+        assert proc.wait(timeout=10) == 0
+    finally:
+        proc.kill()
+        proc.wait()
+    assert not any(_pid_alive(p) for p in pids)
+    assert len(stamps.read_text().split()) == 3  # each got SIGINT (not the pdeathsig SIGTERM)
+
+
+def _shm_names() -> set[str]:
+    return {p.name for p in SHM_DIR.iterdir()} if SHM_DIR.is_dir() else set()
+
+
+def _run_participants(tmp_path, wait_until, env=None, n=3):
+    with Supervisor(tmp_path / "logs", grace=10.0) as sup:
+        kids = [sup.start(f"p{i}", [sys.executable, PARTICIPANT, f"p{i}", str(n)], env=env) for i in range(n)]
+        wait_until(lambda: all("READY" in k.log_path.read_text() for k in kids), timeout=30,
+                   what=f"{n} rclpy participants discovering each other")
+        sup.sample()
+        ours = set(sup.shm_seen)
+        sup.kill(kids[0])  # a SIGKILLed participant leaves its shared memory behind
+        report = sup.stop_all()
+    return sup, kids, ours, report
+
+
+def test_rclpy_participants_stop_and_shm_is_cleaned(tmp_path, wait_until):
+    sup, kids, ours, report = _run_participants(tmp_path, wait_until)
+    assert kids[0].killed
+    assert report.killed == []  # the others left on SIGINT within the grace period
+    assert all(report.returncodes[k.name] == 0 for k in kids[1:]), [k.log_tail() for k in kids]
+    segments = {n for n in ours if n.startswith("fastrtps_") and not n.startswith("fastrtps_port") and "_el" not in n}
+    assert segments, ours  # Fast DDS shared memory was in use, so the check below means something
+    assert not (ours & _shm_names()), f"left in /dev/shm: {sorted(ours & _shm_names())}"
+    assert set(report.shm_removed) & segments  # the killed participant's segment was ours to remove
+
+
+def test_discovery_server_mode(tmp_path, wait_until):
+    with Supervisor(tmp_path / "logs") as sup:
+        server, address = start_discovery_server(sup)
+        env = {**os.environ, "ROS_DISCOVERY_SERVER": address}
+        kids = [sup.start(f"p{i}", [sys.executable, PARTICIPANT, f"p{i}", "3"], env=env) for i in range(3)]
+        wait_until(lambda: all("READY" in k.log_path.read_text() for k in kids), timeout=30,
+                   what="participants discovering each other through the server")
+        assert server.alive()
+        report = sup.stop_all()
+    assert report.killed == []
+    assert not server.alive()
