@@ -40,6 +40,7 @@ TEST_REQUIRES = [
 # Console scripts: `drone-energy` and the ROS executables (`ros2 run drone_energy <exe>`).
 CONSOLE_SCRIPTS = [
     "drone-energy = drone_energy.cli:main",
+    "recorder_node = drone_energy.nodes.recorder_node:main",
 ]
 
 setup(

@@ -1,0 +1,1 @@
+"""rclpy nodes: thin shells around the core (no formula lives here)."""
