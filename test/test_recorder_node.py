@@ -137,7 +137,8 @@ def test_records_patterns_and_late_topics_read_back_by_rosbags_and_mcap(node, pr
                 decoded.setdefault(ch.topic, []).append(m)
             qos = {c.topic: c.metadata["offered_qos_profiles"] for c in reader.get_summary().channels.values()}
     assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in sent.items()}
-    assert [m.percentage for m in decoded["/drone_7/battery_state"]] == [np.float32(m.percentage) for m in sent["/drone_7/battery_state"]]
+    late_sent = sent["/drone_7/battery_state"]
+    assert [m.percentage for m in decoded["/drone_7/battery_state"]] == [np.float32(m.percentage) for m in late_sent]
     assert "reliability: reliable" in qos["/drone_0/battery_state"]
 
 
