@@ -41,6 +41,8 @@ TEST_REQUIRES = [
 CONSOLE_SCRIPTS = [
     "drone-energy = drone_energy.cli:main",
     "recorder_node = drone_energy.nodes.recorder_node:main",
+    "belief_node = drone_energy.nodes.belief_node:main",
+    "sim_node = sim.sim_node:main",
 ]
 
 setup(

@@ -10,12 +10,13 @@ The Kalman filter of `belief` runs in the loop; the true level follows
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from drone_energy import belief
-from drone_energy.model import ModelParams, charge_cost, clip_action, holding_cost, next_level
+from drone_energy.model import ModelParams, clip_action, next_level, step_cost
 from drone_energy.policies import Policy
 
 
@@ -84,43 +85,96 @@ class Evaluation:
         }
 
 
-def simulate(p: ModelParams, policy: Policy, d: Draws, keep: bool = False) -> tuple[np.ndarray, dict, Trajectory | None]:
-    """Run the policy on the draws; returns per-episode discounted costs and counters."""
+class Plant:
+    """The true batteries of a batch of drones (or episodes) on given draws.
+
+    One step: `reading()` gives y_t = x_t + eta_t, then `apply(a)` charges,
+    consumes D_t, pays `model.step_cost` and advances. `simulate` drives it
+    offline; the ROS sim_node drives the very same object from the charges it
+    receives, so both add up the same floating-point costs.
+    """
+
+    def __init__(self, p: ModelParams, d: Draws) -> None:
+        self.p = p
+        self.d = d
+        N = d.episodes
+        self.t = 0
+        self.x = d.x0.copy()
+        self.weight = 1.0
+        self.discounted = np.zeros(N)
+        self.undiscounted = np.zeros(N)
+        self.failures = np.zeros(N, dtype=np.int64)
+        self.critical = np.zeros(N, dtype=np.int64)
+        self.recharges = np.zeros(N, dtype=np.int64)
+
+    @property
+    def steps(self) -> int:
+        return self.d.consumption.shape[1]
+
+    @property
+    def done(self) -> bool:
+        return self.t >= self.steps
+
+    def reading(self) -> np.ndarray:
+        """The gauge readings y_t = x_t + eta_t of the current step."""
+        return self.x + self.d.noise[:, self.t]
+
+    def apply(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Charge a_t, consume D_t; returns (cost_t, x_t + a_t - D_t) and advances to t+1."""
+        if self.done:
+            raise RuntimeError(f"the mission has only {self.steps} steps")
+        a = np.asarray(a, dtype=float)
+        consumption = self.d.consumption[:, self.t]
+        z = self.x + a - consumption
+        cost = step_cost(self.p, self.x, a, consumption)
+        self.discounted += self.weight * cost
+        self.undiscounted += cost
+        self.failures += z < 0
+        self.critical += z < self.p.x_safe
+        self.recharges += a > 0
+        self.x = next_level(self.x, a, consumption)
+        self.weight *= self.p.discount
+        self.t += 1
+        return cost, z
+
+
+def simulate(
+    p: ModelParams,
+    policy: Policy,
+    d: Draws,
+    keep: bool = False,
+    channel: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> tuple[np.ndarray, dict, Trajectory | None]:
+    """Run the policy on the draws; returns per-episode discounted costs and counters.
+
+    `channel` maps the gauge readings y_t to what the controller sees (e.g. the
+    float32 percentage of a sensor_msgs/BatteryState, NaN for a lost reading);
+    by default the controller sees y_t itself.
+    """
     N, T = d.consumption.shape
-    x = d.x0.copy()
-    disc = np.zeros(N)
-    undisc = np.zeros(N)
-    failures = np.zeros(N, dtype=np.int64)
-    critical = np.zeros(N, dtype=np.int64)
-    recharges = np.zeros(N, dtype=np.int64)
+    plant = Plant(p, d)
     traj = Trajectory(*(np.empty((N, T)) for _ in range(7))) if keep else None
     b = None
     a = np.zeros(N)
-    weight = 1.0
     for t in range(T):
-        y = x + d.noise[:, t]
+        x = plant.x
+        y = plant.reading()
+        if channel is not None:
+            y = np.asarray(channel(y), dtype=float)
         b = belief.initial(p, y) if t == 0 else belief.step(p, b, a, y)
         a = clip_action(b.mean, policy.act(t, b.mean, b.var, y))
-        z = x + a - d.consumption[:, t]
-        cost = charge_cost(p, a) + holding_cost(p, z)
-        disc += weight * cost
-        undisc += cost
-        failures += z < 0
-        critical += z < p.x_safe
-        recharges += a > 0
+        cost, z = plant.apply(a)
         if keep:
             for name, val in (("level", x), ("reading", y), ("mean", b.mean), ("var", b.var),
                               ("action", a), ("cost", cost), ("post", z)):
                 getattr(traj, name)[:, t] = val
-        x = next_level(x, a, d.consumption[:, t])
-        weight *= p.discount
     counters = {
-        "failures": failures,
-        "critical": critical,
-        "recharges": recharges,
-        "undiscounted": undisc,
+        "failures": plant.failures,
+        "critical": plant.critical,
+        "recharges": plant.recharges,
+        "undiscounted": plant.undiscounted,
     }
-    return disc, counters, traj
+    return plant.discounted, counters, traj
 
 
 def evaluate(p: ModelParams, policy: Policy, episodes: int = 3000, seed: int = 0, draws: Draws | None = None) -> Evaluation:

@@ -16,3 +16,5 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   .venv/bin/python -c "import drone_energy, rclpy, torch" || { echo "setup: install failed" >&2; exit 1; }
   echo "$want" > "$stamp"
 fi
+# `ros2 run` layout for the venv (lib/drone_energy/<exe>, ament index): cheap and idempotent.
+.venv/bin/python -m drone_energy.ros_layout >/dev/null

@@ -17,8 +17,14 @@ def add_config_option(parser: argparse.ArgumentParser) -> None:
 
 def load(args: argparse.Namespace) -> tuple[ModelParams, dict[str, Any]]:
     """Model parameters and solver options from --config (defaults where absent)."""
-    data = load_config(args.config)
-    where = f"{args.config}: " if args.config else ""
+    return load_file(args.config)
+
+
+def load_file(path: str | None) -> tuple[ModelParams, dict[str, Any]]:
+    """Model parameters and solver options from a config file (None or "": the embedded defaults)."""
+    path = path or None
+    data = load_config(path)
+    where = f"{path}: " if path else ""
     params = ModelParams.from_mapping(data.get("model"), where=f"{where}model")
     solver = data.get("solver") or {}
     if not isinstance(solver, dict):

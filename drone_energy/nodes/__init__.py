@@ -1,1 +1,42 @@
-"""rclpy nodes: thin shells around the core (no formula lives here)."""
+"""rclpy nodes: thin shells around the core (adapt the message, call the core, publish)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+from drone_energy.errors import DroneEnergyError
+
+
+def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = None) -> int:
+    """Init rclpy, build the node, spin it until shutdown (or until `node.done`).
+
+    SIGINT and SIGTERM end the spin through rclpy's signal handling and exit 0;
+    a bad parameter (DroneEnergyError, ValueError) prints one line and exits 2;
+    otherwise the exit code is `node.exit_code` (default 0).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = make()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.1)
+        code = int(getattr(node, "exit_code", 0))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = getattr(node, "on_interrupt", None)
+        if interrupted is not None:
+            interrupted()
+    except (DroneEnergyError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,34 @@
+# belief_node parameters (defaults). README "ROS 2 runtime" documents each.
+# ros2 run drone_energy belief_node --ros-args -r __ns:=/drone_0 --params-file config/belief_node.yaml
+/**:
+  ros__parameters:
+    # YAML file with model: and solver: sections (empty: the embedded defaults)
+    config: ''
+    # policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR
+    policy: dp
+    # seconds of header.stamp per model step; step = round((stamp - start) / step_period)
+    step_period: 1.0
+    # stamp (s) of step 0; negative: the stamp of the first reading after start or reset
+    mission_start: -1.0
+    # a step with no reading by start + (step + miss_after) * step_period is taken predict-only (0: only when a later reading arrives)
+    miss_after: 1.5
+    # consecutive predict-only steps that trigger the silence failsafe (charge to full)
+    silence_steps: 5
+    # readings older than this many seconds on arrival are rejected as stale (0: no check)
+    max_age: 0.0
+    # a reading more than this many steps ahead is rejected (out_of_range stamp)
+    max_gap_steps: 1000
+    # QoS of the battery_state subscription: sensor_data (best effort) or default (reliable)
+    battery_qos: sensor_data
+    # history depth of the battery_state subscription
+    qos_depth: 10
+    # cells in series, for the voltage fallback
+    ocv_cells: 4
+    # open-circuit-voltage curve: charge points (%), increasing
+    ocv_percent: [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0, 95.0, 100.0]
+    # open-circuit-voltage curve: volts per cell at ocv_percent
+    ocv_cell_voltage: [3.27, 3.61, 3.69, 3.71, 3.73, 3.75, 3.77, 3.79, 3.8, 3.82, 3.84, 3.85, 3.87, 3.91, 3.95, 3.98, 4.02, 4.08, 4.11, 4.15, 4.2]
+    # volts per cell beyond the curve's ends still accepted (clamped to 0 or 100 %)
+    ocv_margin: 0.1
+    # seconds between /diagnostics messages
+    diagnostics_period: 1.0

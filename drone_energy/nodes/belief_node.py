@@ -1,0 +1,196 @@
+"""belief_node: one drone's Kalman belief and recharge policy over ROS 2.
+
+A thin shell: BatteryState -> msg_adapters.battery (percent or reject) ->
+onboard.DroneController (belief + policy) -> recharge_cmd, belief,
+/diagnostics. Topics, parameters and the step rules are in README
+"ROS 2 runtime".
+"""
+
+from __future__ import annotations
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float32, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from drone_energy.commands.common import load_file
+from drone_energy.errors import DroneEnergyError
+from drone_energy.nodes import run_node
+from drone_energy.onboard import Decision, DroneController
+from drone_energy.policies import policy_from_spec
+from msg_adapters.battery import (
+    DEFAULT_CELLS,
+    DEFAULT_OCV_CELL_VOLTAGE,
+    DEFAULT_OCV_PERCENT,
+    REJECT_REASONS,
+    OcvCurve,
+    StepClock,
+    read_battery_state,
+)
+from msg_adapters.runtime import belief_msg, diagnostic_status
+
+#: (name, default, description) of every parameter; config/belief_node.yaml mirrors it.
+PARAMETERS: tuple[tuple[str, object, str], ...] = (
+    ("config", "", "YAML file with model: and solver: sections (empty: the embedded defaults)"),
+    ("policy", "dp", "policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR"),
+    ("step_period", 1.0, "seconds of header.stamp per model step; step = round((stamp - start) / step_period)"),
+    ("mission_start", -1.0, "stamp (s) of step 0; negative: the stamp of the first reading after start or reset"),
+    ("miss_after", 1.5, "a step with no reading by start + (step + miss_after) * step_period is taken predict-only "
+                        "(0: only when a later reading arrives)"),
+    ("silence_steps", 5, "consecutive predict-only steps that trigger the silence failsafe (charge to full)"),
+    ("max_age", 0.0, "readings older than this many seconds on arrival are rejected as stale (0: no check)"),
+    ("max_gap_steps", 1000, "a reading more than this many steps ahead is rejected (out_of_range stamp)"),
+    ("battery_qos", "sensor_data", "QoS of the battery_state subscription: sensor_data (best effort) or default (reliable)"),
+    ("qos_depth", 10, "history depth of the battery_state subscription"),
+    ("ocv_cells", DEFAULT_CELLS, "cells in series, for the voltage fallback"),
+    ("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%), increasing"),
+    ("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell at ocv_percent"),
+    ("ocv_margin", 0.1, "volts per cell beyond the curve's ends still accepted (clamped to 0 or 100 %)"),
+    ("diagnostics_period", 1.0, "seconds between /diagnostics messages"),
+)
+
+
+class BeliefNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("belief_node", **kwargs)
+        for name, default, description in PARAMETERS:
+            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+        get = self._param
+        params, solver_options = load_file(get("config"))
+        self.policy = policy_from_spec(get("policy"), params, solver_options)
+        self.controller = DroneController(params, self.policy, silence_steps=int(get("silence_steps")))
+        self.ocv = OcvCurve(int(get("ocv_cells")), tuple(get("ocv_percent")), tuple(get("ocv_cell_voltage")),
+                            float(get("ocv_margin")))
+        period = float(get("step_period"))
+        if not period > 0:
+            raise DroneEnergyError(f"step_period must be > 0 (got {period})")
+        start = float(get("mission_start"))
+        self.steps = StepClock(int(round(period * 1e9)), int(round(start * 1e9)) if start >= 0 else None,
+                               max_gap=int(get("max_gap_steps")))
+        self.miss_after = float(get("miss_after"))
+        self.max_age_ns = int(round(float(get("max_age")) * 1e9))
+        self._reset_counters()
+
+        qos_name = get("battery_qos")
+        if qos_name == "sensor_data":
+            qos = QoSProfile(depth=int(get("qos_depth")), reliability=qos_profile_sensor_data.reliability,
+                             durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
+        elif qos_name == "default":
+            qos = QoSProfile(depth=int(get("qos_depth")))
+        else:
+            raise DroneEnergyError(f"battery_qos must be sensor_data or default (got {qos_name!r})")
+        self.cmd_pub = self.create_publisher(Float32, "recharge_cmd", 10)
+        self.belief_pub = self.create_publisher(Float64MultiArray, "belief", 50)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(BatteryState, "battery_state", self.on_battery, qos)
+        self.create_service(Trigger, "reset_mission", self.on_reset)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(min(0.05, period / 4), self.on_watchdog, clock=steady)
+        self.create_timer(float(get("diagnostics_period")), self.publish_diagnostics, clock=steady)
+        self.get_logger().info(
+            f"policy {self.policy.name}, step_period {period} s, battery_qos {qos_name}; waiting for battery_state"
+        )
+
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _reset_counters(self) -> None:
+        self.received = 0
+        self.accepted = 0
+        self.rejected = dict.fromkeys(REJECT_REASONS, 0)
+        self.missed_steps = 0  # predict-only steps with no reading at all (gaps, watchdog)
+        self.last: Decision | None = None
+        self.last_reading_ns: int | None = None
+
+    # ------------------------------------------------------------ callbacks
+
+    def on_battery(self, msg: BatteryState) -> None:
+        now = self.get_clock().now().nanoseconds
+        self.received += 1
+        self.last_reading_ns = now
+        r = read_battery_state(msg, self.ocv, now, self.max_age_ns)
+        step, why = self.steps.step_of(r.stamp_ns, self.controller.step)
+        if step is None:
+            self.rejected[why] += 1  # its step is past (or absurd): no step is taken
+            return
+        while self.controller.step < step:
+            self.missed_steps += 1
+            self._take(None)
+        if r.reason is not None:
+            self.rejected[r.reason] += 1
+        else:
+            self.accepted += 1
+        self._take(r.percent)
+
+    def _take(self, percent: float | None) -> None:
+        d = self.controller.decide(percent)
+        self.last = d
+        self.cmd_pub.publish(Float32(data=d.charge))
+        self.belief_pub.publish(belief_msg(d))
+
+    def on_watchdog(self) -> None:
+        if self.miss_after <= 0:
+            return
+        now = self.get_clock().now().nanoseconds
+        for _ in range(self.steps.max_gap):
+            deadline = self.steps.deadline_ns(self.controller.step, self.miss_after)
+            if deadline is None or now < deadline:
+                return
+            self.missed_steps += 1
+            self._take(None)
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        was = self.controller.step
+        self.controller.reset()
+        self.steps.reset()
+        self._reset_counters()
+        response.success = True
+        response.message = f"mission reset (was at step {was}); the next reading is step 0"
+        self.get_logger().info(response.message)
+        return response
+
+    # ------------------------------------------------------------ diagnostics
+
+    def publish_diagnostics(self) -> None:
+        d = self.last
+        values: dict[str, object] = {"policy": self.policy.name, "step": self.controller.step,
+                                     "readings": self.received, "accepted": self.accepted,
+                                     "missed_steps": self.missed_steps}
+        values.update({f"rejected_{k}": v for k, v in self.rejected.items()})
+        if d is None:
+            level, message = "WARN", "waiting for battery readings"
+        else:
+            values.update({"mean": d.mean, "variance": d.var, "charge": d.charge,
+                           "missed_in_a_row": d.missed_in_a_row, "failsafe": d.failsafe})
+            thresholds = getattr(self.policy, "thresholds", None)
+            if thresholds is not None:
+                s, S = thresholds(d.step, d.var)
+                values.update({"s": float(s), "S": float(S)})
+            x_safe = self.controller.params.x_safe
+            if d.failsafe:
+                level, message = "ERROR", f"silence failsafe: {d.missed_in_a_row} steps without a usable reading"
+            elif not d.accepted:
+                level, message = "WARN", f"step {d.step} predict-only (reading missing or rejected)"
+            elif d.mean < x_safe:
+                level, message = "WARN", f"belief mean {d.mean:.1f} % below x_safe {x_safe:g} %"
+            else:
+                level, message = "OK", f"step {d.step}: belief {d.mean:.1f} % (var {d.var:.2f})"
+        ns = self.get_namespace()
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [diagnostic_status(f"{self.get_fully_qualified_name()}: battery belief", ns, level, message, values)]
+        self.diag_pub.publish(array)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(BeliefNode, "belief_node", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""The runtime's standard-message layouts: belief, true level, diagnostics.
+
+`belief` and `true_level` are std_msgs/Float64MultiArray with one dimension
+whose label lists the fields, so any tool can parse them by name:
+
+    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe
+    true_level:  step|level|reading|cost
+
+These layouts are a published interface (README "ROS 2 runtime"): append new
+fields at the end, never reorder.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe")
+TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")
+
+
+def _pack(fields: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="|".join(fields), size=len(fields), stride=len(fields))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+def _unpack(fields: Sequence[str], msg: Float64MultiArray) -> dict[str, float]:
+    label = msg.layout.dim[0].label if msg.layout.dim else ""
+    names = label.split("|") if label else list(fields)
+    if list(names[: len(fields)]) != list(fields) or len(msg.data) < len(fields):
+        raise ValueError(f"unexpected layout {label!r} with {len(msg.data)} values (expected {'|'.join(fields)})")
+    return dict(zip(names, msg.data, strict=False))
+
+
+def belief_msg(decision) -> Float64MultiArray:
+    """An onboard.Decision as the `belief` topic's message."""
+    d = decision
+    return _pack(BELIEF_FIELDS, (d.step, d.mean, d.var, d.charge, 1.0 if d.accepted else 0.0,
+                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0))
+
+
+def parse_belief(msg: Float64MultiArray) -> dict[str, float]:
+    """The `belief` message as {field: value}; `step` is exact (an integer in a float64)."""
+    return _unpack(BELIEF_FIELDS, msg)
+
+
+def true_level_msg(step: int, level: float, reading: float, cost: float) -> Float64MultiArray:
+    return _pack(TRUE_LEVEL_FIELDS, (step, level, reading, cost))
+
+
+def parse_true_level(msg: Float64MultiArray) -> dict[str, float]:
+    return _unpack(TRUE_LEVEL_FIELDS, msg)
+
+
+LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
+
+
+def diagnostic_status(name: str, hardware_id: str, level: str, message: str,
+                      values: Mapping[str, object]) -> DiagnosticStatus:
+    """A DiagnosticStatus with `values` as key/value strings (floats with repr precision)."""
+
+    def text(v: object) -> str:
+        if isinstance(v, float):
+            return "nan" if math.isnan(v) else repr(v)
+        return str(v)
+
+    return DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id=hardware_id,
+                            values=[KeyValue(key=k, value=text(v)) for k, v in values.items()])

@@ -1,0 +1,280 @@
+"""sim_node: N drones' true batteries over ROS 2, for missions against belief_nodes.
+
+The true dynamics, costs and random draws are the core's: drone i is episode i
+of `evaluate.draw(params, drones, seed)`, stepped by an `evaluate.Plant`. Each
+step the sim publishes every drone's noisy BatteryState (the gauge of
+msg_adapters.battery: percentage as float32 and a consistent OCV voltage),
+stamped start + t * step_period, and applies the charge each drone's
+belief_node decided for that step (the `charge` field of its `belief` message,
+matched to the step by the `step` field, so a late command is never applied to
+the wrong step).
+
+* lockstep: step t+1 is published as soon as every drone's decision for step t
+  has arrived; readings are re-sent to silent drones after `resend_after` s,
+  and after `step_timeout` s the stragglers are reported and charge nothing.
+* free: one step every 1/rate s; a decision that has not arrived by then
+  counts as a straggler (charge 0).
+
+At the end it prints each drone's discounted cost (and writes `result_file`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from drone_energy.commands.common import load_file
+from drone_energy.errors import DroneEnergyError
+from drone_energy.evaluate import Plant, draw
+from drone_energy.nodes import run_node
+from msg_adapters.battery import (
+    DEFAULT_CELLS,
+    DEFAULT_OCV_CELL_VOLTAGE,
+    DEFAULT_OCV_PERCENT,
+    OcvCurve,
+    fill_battery_state,
+    fraction_to_percent,
+    gauge_fraction,
+)
+from msg_adapters.runtime import parse_belief, true_level_msg
+
+PARAMETERS: tuple[tuple[str, object, str], ...] = (
+    ("drones", 3, "number of drones; drone i lives in namespace <namespace_prefix><i>"),
+    ("namespace_prefix", "/drone_", "namespace prefix of the drones"),
+    ("seed", 0, "seed of evaluate.draw; drone i is its episode i"),
+    ("config", "", "YAML file with a model: section (empty: the embedded defaults)"),
+    ("steps", 0, "mission length in steps (0: the model horizon T)"),
+    ("mode", "lockstep", "lockstep (advance when every drone has decided) or free (one step every 1/rate s)"),
+    ("rate", 10.0, "steps per second in free mode"),
+    ("step_period", 1.0, "seconds of header.stamp between steps (the belief_nodes' step_period)"),
+    ("start_stamp", -1.0, "stamp (s) of step 0; negative: the system time when the mission starts"),
+    ("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers"),
+    ("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)"),
+    ("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)"),
+    ("reset_nodes", True, "call each drone's reset_mission service before step 0"),
+    ("result_file", "", "write the mission result as JSON here (empty: print only)"),
+    ("ocv_cells", DEFAULT_CELLS, "cells in series of the simulated pack (voltage field)"),
+    ("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%)"),
+    ("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell"),
+)
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("sim_node", **kwargs)
+        for name, default, description in PARAMETERS:
+            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+        get = self._param
+        self.params, _ = load_file(get("config"))
+        self.n = int(get("drones"))
+        if self.n < 1:
+            raise DroneEnergyError(f"drones must be >= 1 (got {self.n})")
+        steps = int(get("steps")) or self.params.horizon
+        self.seed = int(get("seed"))
+        self.plant = Plant(self.params, draw(self.params, self.n, self.seed, steps=steps))
+        self.mode = get("mode")
+        if self.mode not in ("lockstep", "free"):
+            raise DroneEnergyError(f"mode must be lockstep or free (got {self.mode!r})")
+        self.ocv = OcvCurve(int(get("ocv_cells")), tuple(get("ocv_percent")), tuple(get("ocv_cell_voltage")))
+        self.period_ns = int(round(float(get("step_period")) * 1e9))
+        if self.period_ns <= 0:
+            raise DroneEnergyError("step_period must be > 0")
+        self.start_stamp = float(get("start_stamp"))
+        self.step_timeout = float(get("step_timeout"))
+        self.resend_after = float(get("resend_after"))
+        self.result_file = get("result_file")
+        prefix = get("namespace_prefix")
+        self.names = [f"{prefix}{i}" for i in range(self.n)]
+
+        self.battery_pubs = [self.create_publisher(BatteryState, f"{ns}/battery_state", 10) for ns in self.names]
+        self.truth_pubs = [self.create_publisher(Float64MultiArray, f"{ns}/true_level", 50) for ns in self.names]
+        self.belief_subs = [
+            self.create_subscription(Float64MultiArray, f"{ns}/belief", lambda m, i=i: self.on_belief(i, m), 50)
+            for i, ns in enumerate(self.names)
+        ]
+        self.reset_clients = [self.create_client(Trigger, f"{ns}/reset_mission") for ns in self.names]
+        self.reset_nodes = bool(get("reset_nodes"))
+
+        self.stragglers = np.zeros(self.n, dtype=np.int64)
+        self.late = np.zeros(self.n, dtype=np.int64)
+        self.charges = np.full(self.n, np.nan)
+        self.messages: list[BatteryState] = []
+        self.readings = np.zeros(self.n)
+        self.state = "waiting"
+        self.deadline = time.monotonic() + float(get("wait_for_nodes"))
+        self.reset_futures: list = []
+        self.done = False
+        self.exit_code = 0
+        self.result: dict | None = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.02, self.on_tick, clock=steady)
+        if self.mode == "free":
+            self.create_timer(1.0 / float(get("rate")), self.on_rate, clock=steady)
+        self.get_logger().info(f"{self.n} drones, seed {self.seed}, {steps} steps, {self.mode}; waiting for belief_nodes")
+
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    # ------------------------------------------------------------ start-up
+
+    def _not_ready(self) -> list[str]:
+        out = []
+        for i, ns in enumerate(self.names):
+            if (self.battery_pubs[i].get_subscription_count() < 1 or self.belief_subs[i].get_publisher_count() < 1
+                    or (self.reset_nodes and not self.reset_clients[i].service_is_ready())):
+                out.append(ns)
+        return out
+
+    def on_tick(self) -> None:
+        now = time.monotonic()
+        if self.state == "waiting":
+            missing = self._not_ready()
+            if not missing:
+                if self.reset_nodes:
+                    self.reset_futures = [c.call_async(Trigger.Request()) for c in self.reset_clients]
+                    self.state = "resetting"
+                else:
+                    self._start()
+            elif now > self.deadline:
+                self.get_logger().error(f"belief_nodes not found: {', '.join(missing)}")
+                self.exit_code = 1
+                self.done = True
+        elif self.state == "resetting":
+            if all(f.done() for f in self.reset_futures):
+                failed = [ns for ns, f in zip(self.names, self.reset_futures, strict=True)
+                          if f.result() is None or not f.result().success]
+                if failed:
+                    self.get_logger().error(f"reset_mission failed on {', '.join(failed)}")
+                    self.exit_code = 1
+                    self.done = True
+                else:
+                    self._start()
+            elif now > self.deadline:
+                self.get_logger().error("reset_mission calls timed out")
+                self.exit_code = 1
+                self.done = True
+        elif self.state == "running" and self.mode == "lockstep":
+            waited = now - self.published_at
+            missing = np.flatnonzero(np.isnan(self.charges))
+            if waited > self.step_timeout:
+                self._advance()
+            elif self.resend_after > 0 and now - self.resent_at > self.resend_after:
+                for i in missing:
+                    self.battery_pubs[i].publish(self.messages[i])
+                self.resent_at = now
+
+    def _start(self) -> None:
+        start = self.start_stamp if self.start_stamp >= 0 else time.time()
+        self.start_ns = int(round(start * 1e9))
+        self.state = "running"
+        self.get_logger().info("mission started")
+        self._publish_step()
+
+    # ------------------------------------------------------------ steps
+
+    def _publish_step(self) -> None:
+        t = self.plant.t
+        y = self.plant.reading()
+        fraction = gauge_fraction(y)
+        voltage = self.ocv.to_voltage(fraction_to_percent(fraction)).astype(np.float32)
+        stamp = self.start_ns + t * self.period_ns
+        self.readings = fraction_to_percent(fraction)
+        self.charges = np.full(self.n, np.nan)
+        self.messages = []
+        for i in range(self.n):
+            msg = BatteryState()
+            fill_battery_state(msg, stamp, fraction[i], voltage[i], frame_id=self.names[i].strip("/"))
+            self.messages.append(msg)
+        self.published_at = self.resent_at = time.monotonic()
+        for pub, msg in zip(self.battery_pubs, self.messages, strict=True):
+            pub.publish(msg)
+
+    def on_belief(self, i: int, msg: Float64MultiArray) -> None:
+        if self.state != "running":
+            return
+        try:
+            b = parse_belief(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f"{self.names[i]}/belief: {exc}")
+            return
+        step = int(b["step"])
+        if step < self.plant.t or not math.isnan(self.charges[i]):
+            self.late[i] += 1  # a decision for a step already applied: never re-attributed
+            return
+        if step > self.plant.t:
+            self.get_logger().warning(f"{self.names[i]} decided step {step} before the sim published it")
+            return
+        charge = float(b["charge"])
+        self.charges[i] = charge if math.isfinite(charge) and charge >= 0 else 0.0
+        if self.mode == "lockstep" and not np.isnan(self.charges).any():
+            self._advance()
+
+    def on_rate(self) -> None:
+        if self.state == "running":
+            self._advance()
+
+    def _advance(self) -> None:
+        t = self.plant.t
+        missing = np.isnan(self.charges)
+        if missing.any():
+            self.stragglers += missing
+            names = ", ".join(self.names[i] for i in np.flatnonzero(missing))
+            self.get_logger().warning(f"step {t}: no decision from {names}; they charge 0 this step")
+        a = np.where(missing, 0.0, self.charges)
+        level = self.plant.x.copy()
+        cost, _ = self.plant.apply(a)
+        for i, pub in enumerate(self.truth_pubs):
+            pub.publish(true_level_msg(t, level[i], self.readings[i], cost[i]))
+        if self.plant.done:
+            self._finish()
+        else:
+            self._publish_step()
+
+    def _finish(self) -> None:
+        p = self.plant
+        drones = [
+            {"drone": ns, "discounted_cost": float(p.discounted[i]), "undiscounted_cost": float(p.undiscounted[i]),
+             "failures": int(p.failures[i]), "critical_events": int(p.critical[i]), "recharges": int(p.recharges[i]),
+             "stragglers": int(self.stragglers[i]), "late_decisions": int(self.late[i])}
+            for i, ns in enumerate(self.names)
+        ]
+        self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,
+                       "model_hash": self.params.hash(), "mean_discounted_cost": float(p.discounted.mean()),
+                       "per_drone": drones}
+        lines = [f"mission done: {self.n} drones, {p.steps} steps, seed {self.seed}",
+                 f"{'drone':<10} {'disc. cost':>12} {'failures':>9} {'critical':>9} {'recharges':>10} {'stragglers':>11}"]
+        for d in drones:
+            lines.append(f"{d['drone']:<10} {d['discounted_cost']:>12.6f} {d['failures']:>9} {d['critical_events']:>9} "
+                         f"{d['recharges']:>10} {d['stragglers']:>11}")
+        print("\n".join(lines), flush=True)
+        print("sim_node result: " + json.dumps(self.result), flush=True)
+        if self.result_file:
+            path = Path(self.result_file)
+            tmp = path.with_suffix(path.suffix + ".tmp")
+            tmp.write_text(json.dumps(self.result, indent=1))
+            tmp.replace(path)
+        self.state = "done"
+        self.done = True
+
+    def on_interrupt(self) -> None:
+        if not self.done:
+            print(f"sim_node: interrupted at step {self.plant.t}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(SimNode, "sim_node", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,23 @@
+"""Every node parameter is in its params file with its default, and in the README."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from drone_energy.nodes.belief_node import PARAMETERS as BELIEF_PARAMETERS
+from sim.sim_node import PARAMETERS as SIM_PARAMETERS
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize(("params", "file"), [(BELIEF_PARAMETERS, "belief_node.yaml"), (SIM_PARAMETERS, "sim_node.yaml")])
+def test_params_file_mirrors_the_declared_parameters(params, file):
+    doc = yaml.safe_load((REPO / "config" / file).read_text())
+    assert doc["/**"]["ros__parameters"] == {name: default for name, default, _ in params}
+    readme = (REPO / "README.md").read_text()
+    section = readme[readme.index("## ROS 2 runtime"):]
+    for name, _, description in params:
+        assert description and f"| `{name}` |" in section, name

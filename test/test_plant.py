@@ -1,0 +1,58 @@
+"""evaluate.Plant and the reading channel of evaluate.simulate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drone_energy.evaluate import Plant, draw, simulate
+from drone_energy.model import ModelParams, next_level, step_cost
+from drone_energy.onboard import DroneController
+from drone_energy.policies import StaticPolicy
+
+
+def test_plant_steps_the_core_dynamics_and_costs():
+    p = ModelParams(horizon=4)
+    d = draw(p, 2, seed=5)
+    plant = Plant(p, d)
+    x = d.x0.copy()
+    total = np.zeros(2)
+    for t in range(4):
+        assert plant.reading().tolist() == (x + d.noise[:, t]).tolist()
+        a = np.array([0.0, 10.0])
+        cost, z = plant.apply(a)
+        assert cost.tolist() == step_cost(p, x, a, d.consumption[:, t]).tolist()
+        assert z.tolist() == (x + a - d.consumption[:, t]).tolist()
+        total += p.discount**t * cost
+        x = next_level(x, a, d.consumption[:, t])
+    assert plant.done and plant.recharges.tolist() == [0, 4]
+    assert plant.discounted == pytest.approx(total, rel=1e-15)
+    with pytest.raises(RuntimeError):
+        plant.apply(np.zeros(2))
+
+
+def test_simulate_equals_per_drone_controllers_through_a_channel():
+    """The offline evaluator and DroneController agree bit for bit, also on a lossy channel."""
+    p = ModelParams()
+    policy = StaticPolicy(30.0, 80.0)
+    d = draw(p, 3, seed=9)
+
+    def channel(y):  # drop every 4th step's reading of drone 1, round the rest to 0.1 %
+        out = np.round(y, 1)
+        if channel.t % 4 == 0:
+            out[1] = np.nan
+        channel.t += 1
+        return out
+
+    channel.t = 0
+    costs, _, traj = simulate(p, policy, d, keep=True, channel=channel)
+    plant = Plant(p, d)
+    controllers = [DroneController(p, policy, silence_steps=100) for _ in range(3)]
+    for t in range(p.horizon):
+        y = np.round(plant.reading(), 1)
+        if t % 4 == 0:
+            y[1] = np.nan
+        a = np.array([c.decide(None if np.isnan(v) else v).charge for c, v in zip(controllers, y, strict=True)])
+        assert a.tolist() == traj.action[:, t].tolist()
+        plant.apply(a)
+    assert plant.discounted.tolist() == costs.tolist()

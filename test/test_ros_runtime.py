@@ -1,0 +1,205 @@
+"""The ROS 2 runtime on real rclpy: belief_node and sim_node as separate processes.
+
+Each test runs nodes through lib/drone_energy/<exe> (what `ros2 run` starts),
+on the session's own ROS_DOMAIN_ID with localhost discovery, and waits on
+conditions, never fixed sleeps.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.qos import QoSProfile
+from ros_probe import RosProbe, exe
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Float32, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from drone_energy.commands.common import load_file
+from drone_energy.evaluate import draw, simulate
+from drone_energy.onboard import DroneController
+from drone_energy.policies import TablePolicy, policy_from_spec
+from msg_adapters.battery import DEFAULT_OCV_CELL_VOLTAGE, DEFAULT_OCV_PERCENT, fill_battery_state, gauge_channel
+from msg_adapters.runtime import parse_belief
+
+NAN, INF = math.nan, math.inf
+SEC = 1_000_000_000
+
+
+@pytest.fixture
+def probe(wait_until):
+    p = RosProbe(wait_until)
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    params, options = load_file(None)
+    path = tmp_path_factory.mktemp("policy") / "dp.json"
+    policy_from_spec("dp", params, options).save(path)
+    return path
+
+
+def diag_values(msg: DiagnosticArray) -> tuple[bytes, dict[str, str]]:
+    status = msg.status[0]
+    return status.level, {kv.key: kv.value for kv in status.values}
+
+
+def start_belief_node(procs, ns: str, *params: str):
+    args = [exe("belief_node"), "--ros-args", "-r", f"__ns:={ns}"]
+    for p in params:
+        args += ["-p", p]
+    return procs.start(args)
+
+
+def battery(stamp_ns: int, percentage: float, voltage: float) -> BatteryState:
+    msg = BatteryState()
+    fill_battery_state(msg, stamp_ns, percentage, voltage)
+    return msg
+
+
+def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(probe, procs):
+    node = start_belief_node(procs, "/drone_0", "battery_qos:=default", "miss_after:=0.0", "max_age:=10.0",
+                             "diagnostics_period:=0.2")
+    pub = probe.node.create_publisher(BatteryState, "/drone_0/battery_state", QoSProfile(depth=100))
+    beliefs = probe.collect(Float64MultiArray, "/drone_0/belief")
+    cmds = probe.collect(Float32, "/drone_0/recharge_cmd")
+    diags = probe.collect(DiagnosticArray, "/diagnostics")
+    probe.wait(lambda: pub.get_subscription_count() and probe.node.count_publishers("/drone_0/belief")
+               and probe.node.count_publishers("/drone_0/recharge_cmd"), 30, "belief_node to come up")
+
+    def ocv(v: float) -> float:
+        return float(np.interp(float(np.float32(v)) / 4, DEFAULT_OCV_CELL_VOLTAGE, DEFAULT_OCV_PERCENT))
+
+    # (step, percentage, voltage, what the node must make of it)
+    sequence = [
+        (0, 0.52, NAN, "stale"),  # 20 s old: rejected, step 0 predict-only (its stamp still starts the mission)
+        (1, 0.50, NAN, "stale"),
+        (12, 0.47, NAN, "ok"),  # steps 2..11 never came: predict-only (and the silence failsafe)
+        (13, 0.4433, NAN, "ok"),
+        (14, NAN, 4 * 3.80, "volt"),  # percentage unknown: the OCV curve
+        (15, -0.01, 4 * 3.77, "volt"),  # MAVROS "unknown"
+        (16, NAN, NAN, "nan"),
+        (17, -0.01, 0.0, "nan"),
+        (18, INF, 15.0, "inf"),
+        (19, NAN, INF, "inf"),
+        (20, 1.2, 15.0, "out_of_range"),
+        (21, NAN, 30.0, "out_of_range"),
+        (21, 0.30, NAN, "out_of_order"),  # its step was taken: dropped
+        (19, 0.30, NAN, "out_of_order"),
+        (21 + 5000, 0.30, NAN, "out_of_range"),  # absurd stamp, beyond max_gap_steps: dropped
+        (22, 0.31, NAN, "ok"),
+        (25, 0.29, NAN, "ok"),  # steps 23, 24 missing
+        (26, 1.0, NAN, "ok"),
+        (27, 0.0, NAN, "ok"),
+    ] + [(28 + k, 0.40 - 0.035 * k, NAN, "ok") for k in range(12)]
+
+    params, options = load_file(None)
+    controller = DroneController(params, policy_from_spec("dp", params, options))
+    base = time.time_ns() - 20 * SEC
+    taken = 0
+    for step, pct, volt, kind in sequence:
+        stamp = base + step * SEC + (SEC // 4 if step % 3 == 1 else 0)  # off-grid stamps round to the step
+        pub.publish(battery(stamp, pct, volt))
+        if kind in ("out_of_order",) or step > 1000:
+            continue
+        while controller.step < step:
+            controller.decide(None)
+        value = float(np.float32(pct)) * 100.0 if kind == "ok" else ocv(volt) if kind == "volt" else None
+        controller.decide(value)
+        taken = step + 1
+        probe.wait(lambda n=taken: len(beliefs) >= n, 20, f"the decision of step {step}")
+
+    got = [parse_belief(m) for m in beliefs]
+    assert [int(b["step"]) for b in got] == list(range(taken))
+    for b, d in zip(got, controller.decisions, strict=True):
+        assert (b["mean"], b["variance"], b["charge"]) == (d.mean, d.var, d.charge)  # exact
+        assert (bool(b["accepted"]), int(b["missed_in_a_row"]), bool(b["failsafe"])) == (
+            d.accepted, d.missed_in_a_row, d.failsafe)
+        assert b["reading"] == d.reading or (math.isnan(b["reading"]) and math.isnan(d.reading))
+    assert any(d.failsafe for d in controller.decisions) and any(d.charge > 0 for d in controller.decisions)
+    probe.wait(lambda: len(cmds) >= taken, 10, "every recharge_cmd")
+    assert [m.data for m in cmds] == [float(np.float32(d.charge)) for d in controller.decisions]
+
+    def final_diag():
+        for m in reversed(diags):
+            level, values = diag_values(m)
+            if values.get("step") == str(taken):
+                return level, values
+        return None
+
+    level, values = probe.wait(final_diag, 10, "diagnostics of the last step")
+    assert {k: int(values[f"rejected_{k}"]) for k in ("nan", "inf", "out_of_range", "stale", "out_of_order")} == {
+        "nan": 2, "inf": 2, "out_of_range": 3, "stale": 2, "out_of_order": 2}
+    assert int(values["missed_steps"]) == 12 and int(values["accepted"]) == sum(
+        k in ("ok", "volt") for _, _, _, k in sequence)
+    assert float(values["mean"]) == controller.decisions[-1].mean and "s" in values and "S" in values
+    assert level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)
+    assert procs.stop(node, signal.SIGTERM) == 0
+
+
+def test_silence_failsafe_watchdog_and_reset_service(probe, procs):
+    node = start_belief_node(procs, "/drone_3", "battery_qos:=default", "step_period:=0.1", "miss_after:=1.5", "silence_steps:=4",
+                             "policy:=static:30,80", "diagnostics_period:=0.1")
+    pub = probe.node.create_publisher(BatteryState, "/drone_3/battery_state", 10)
+    beliefs = probe.collect(Float64MultiArray, "/drone_3/belief")
+    diags = probe.collect(DiagnosticArray, "/diagnostics")
+    reset = probe.node.create_client(Trigger, "/drone_3/reset_mission")
+    probe.wait(lambda: pub.get_subscription_count() and reset.service_is_ready(), 30, "belief_node to come up")
+
+    pub.publish(battery(time.time_ns(), 0.6, NAN))
+    probe.wait(lambda: len(beliefs) >= 6, 20, "predict-only steps from the watchdog")
+    got = [parse_belief(m) for m in beliefs[:6]]
+    params, _ = load_file(None)
+    controller = DroneController(params, policy_from_spec("static:30,80", params), silence_steps=4)
+    expected = [controller.decide(float(np.float32(0.6)) * 100.0)] + [controller.decide(None) for _ in range(5)]
+    assert [(b["step"], b["charge"], b["variance"]) for b in got] == [(d.step, d.charge, d.var) for d in expected]
+    assert [bool(b["failsafe"]) for b in got] == [False, False, False, False, True, True]
+    assert got[4]["charge"] == 100.0 - got[4]["mean"]  # the failsafe charges to full
+    probe.wait(lambda: any(m.status[0].level == DiagnosticStatus.ERROR for m in diags), 10, "an ERROR diagnostic")
+
+    future = reset.call_async(Trigger.Request())
+    probe.wait(future.done, 10, "reset_mission")
+    assert future.result().success
+    beliefs.clear()
+    pub.publish(battery(time.time_ns(), 0.55, NAN))
+    probe.wait(lambda: any(parse_belief(m)["accepted"] for m in beliefs), 10, "the first step of the new mission")
+    first = next(parse_belief(m) for m in beliefs if parse_belief(m)["accepted"])
+    assert first["step"] == 0.0 and first["reading"] == float(np.float32(0.55)) * 100.0
+    assert procs.stop(node, signal.SIGINT) == 0
+
+
+def test_bad_parameters_fail_with_a_clear_error(procs):
+    proc = start_belief_node(procs, "/drone_9", "policy:=static:90,10")
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "belief_node: error: policy 'static:90,10'" in out
+
+
+def test_lockstep_mission_costs_equal_the_offline_evaluator(procs, table, tmp_path):
+    """One sim_node and 3 belief_nodes, separate processes: the costs are the evaluator's, exactly."""
+    seed, drones = 11, 3
+    nodes = [start_belief_node(procs, f"/drone_{i}", f"policy:={table}") for i in range(drones)]
+    result = tmp_path / "result.json"
+    sim = procs.start([exe("sim_node"), "--ros-args", "-p", f"drones:={drones}", "-p", f"seed:={seed}",
+                       "-p", f"result_file:={result}", "-p", "step_timeout:=30.0"])
+    out, _ = sim.communicate(timeout=180)
+    assert sim.returncode == 0, out
+    got = json.loads(result.read_text())
+    params, _ = load_file(None)
+    costs, counters, _ = simulate(params, TablePolicy.load(table, expect=params), draw(params, drones, seed),
+                                  channel=gauge_channel)
+    assert [d["discounted_cost"] for d in got["per_drone"]] == costs.tolist()
+    assert [d["recharges"] for d in got["per_drone"]] == counters["recharges"].tolist()
+    assert all(d["stragglers"] == 0 for d in got["per_drone"])
+    assert "mission done: 3 drones, 50 steps, seed 11" in out
+    for n in nodes:
+        assert procs.stop(n, signal.SIGINT) == 0
