@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import sys
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
@@ -24,10 +25,19 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 def share_dir() -> Path:
-    """Where config/ lives: the source checkout, else the ament share directory."""
+    """Where config/ lives: the source checkout, else share/drone_energy of an install.
+
+    An install is looked for in each AMENT_PREFIX_PATH entry (a colcon or ROS
+    install, where the Python package is not under sys.prefix), then sys.prefix.
+    """
     checkout = PACKAGE_DIR.parent
     if (checkout / "config" / "default.yaml").is_file():
         return checkout
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for prefix in prefixes:
+        share = Path(prefix) / "share" / "drone_energy"
+        if (share / "config" / "default.yaml").is_file():
+            return share
     return Path(sys.prefix) / "share" / "drone_energy"
 
 
