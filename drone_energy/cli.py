@@ -18,6 +18,7 @@ COMMAND_MODULES = [
     "drone_energy.commands.solve",
     "drone_energy.commands.evaluate",
     "drone_energy.commands.experiment",
+    "drone_energy.commands.train",
 ]
 
 

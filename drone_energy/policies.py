@@ -103,34 +103,49 @@ class TablePolicy:
     def load(cls, path: str | Path, expect: ModelParams | None = None) -> TablePolicy:
         """Load a table; with `expect`, refuse one solved for other parameters."""
         path = Path(path)
+        doc = read_document(path, TABLE_FORMAT, TABLE_VERSION, "policy file", "(s,S) table")
+        params = document_params(doc, str(path), expect, "policy file", "solved")
         try:
-            doc = json.loads(path.read_text())
-        except OSError as exc:
-            raise PolicyFileError(f"{path}: cannot read policy file ({exc.strerror or exc})") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise PolicyFileError(f"{path}: corrupted policy file (not JSON: {exc})") from None
-        if not isinstance(doc, dict) or doc.get("format") != TABLE_FORMAT:
-            raise PolicyFileError(f"{path}: not a drone_energy (s,S) table (format must be {TABLE_FORMAT!r})")
-        if doc.get("version") != TABLE_VERSION:
-            raise PolicyFileError(f"{path}: table format version {doc.get('version')!r}, this build reads {TABLE_VERSION}")
-        try:
-            params = ModelParams.from_mapping(doc["model"], where=f"{path}: model")
             s, S, v = (np.array([[np.nan if x is None else x for x in row] for row in doc[k]], dtype=float)
                        for k in ("s", "S", "var_levels"))
         except (KeyError, TypeError, ValueError) as exc:
             raise PolicyFileError(f"{path}: corrupted policy file ({type(exc).__name__}: {exc})") from None
-        if params.hash() != doc.get("model_hash"):
-            raise PolicyFileError(f"{path}: corrupted policy file (model_hash does not match its parameters)")
         if not (s.ndim == 2 and s.shape == S.shape == v.shape and s.shape[0] >= 1):
             raise PolicyFileError(f"{path}: corrupted policy file (s, S, var_levels shapes differ)")
         if not (np.isfinite(S).all() and np.isfinite(v).all() and (S <= FULL + 1e-9).all()):
             raise PolicyFileError(f"{path}: corrupted policy file (S or var_levels not finite or above 100)")
-        if expect is not None and expect.hash() != params.hash():
-            diff = [k for k, val in expect.to_dict().items() if params.to_dict()[k] != val]
-            raise PolicyFileError(f"{path}: solved for other model parameters (differ in: {', '.join(diff)})")
         s = np.where(np.isnan(s), -np.inf, s)
         value = doc.get("value")
         return cls(s, S, v, params, name=path.name, value=value, method=str(doc.get("method", "")))
+
+
+def read_document(path: Path, fmt: str, version: int, what: str, kind: str) -> dict[str, Any]:
+    """A versioned JSON policy document (a table, an actor manifest); any defect is a PolicyFileError."""
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        raise PolicyFileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PolicyFileError(f"{path}: corrupted {what} (not JSON: {exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise PolicyFileError(f"{path}: not a drone_energy {kind} (format must be {fmt!r})")
+    if doc.get("version") != version:
+        raise PolicyFileError(f"{path}: {kind} format version {doc.get('version')!r}, this build reads {version}")
+    return doc
+
+
+def document_params(doc: dict[str, Any], where: str, expect: ModelParams | None, what: str, verb: str) -> ModelParams:
+    """The `model` of a policy document, checked against its `model_hash` and, if given, `expect`."""
+    try:
+        params = ModelParams.from_mapping(doc["model"], where=f"{where}: model")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PolicyFileError(f"{where}: corrupted {what} ({type(exc).__name__}: {exc})") from None
+    if params.hash() != doc.get("model_hash"):
+        raise PolicyFileError(f"{where}: corrupted {what} (model_hash does not match its parameters)")
+    if expect is not None and expect.hash() != params.hash():
+        diff = [k for k, val in expect.to_dict().items() if params.to_dict()[k] != val]
+        raise PolicyFileError(f"{where}: {verb} for other model parameters (differ in: {', '.join(diff)})")
+    return params
 
 
 @dataclass
