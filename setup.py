@@ -43,6 +43,8 @@ CONSOLE_SCRIPTS = [
     "recorder_node = drone_energy.nodes.recorder_node:main",
     "belief_node = drone_energy.nodes.belief_node:main",
     "sim_node = sim.sim_node:main",
+    "mavlink_bridge = drone_energy.nodes.mavlink_bridge:main",
+    "autopilot_emulator = sim.autopilot_emulator:main",
 ]
 
 setup(

@@ -1,0 +1,704 @@
+"""A MAVLink 2 autopilot emulator for testing the bridge (not a flight simulator).
+
+It speaks real MAVLink 2 (pymavlink, ardupilotmega dialect) over UDP and TCP
+and behaves like an ArduCopter seen from a companion computer:
+
+* HEARTBEAT (1 Hz) with the armed flag and the ArduCopter custom mode;
+* SYS_STATUS and BATTERY_STATUS only once asked with SET_MESSAGE_INTERVAL
+  (as ArduPilot SITL), from the core's battery dynamics
+  (drone_energy.model.next_level: one model step of consumption
+  D ~ N(mean_consumption, sd_consumption) per `step_period` s while airborne)
+  with gauge noise N(0, sd_observation) per message; the first `boot_unknown`
+  battery messages are those of a booting autopilot (0 V, -1 %);
+* COMMAND_LONG with COMMAND_ACK: NAV_RETURN_TO_LAUNCH, NAV_LAND,
+  NAV_TAKEOFF, DO_SET_MODE, COMPONENT_ARM_DISARM, SET_MESSAGE_INTERVAL,
+  BATTERY_RESET (42651: param1 mask, param2 percent); SET_MODE (no ACK);
+  returning, landing and taking off take configurable durations, and a
+  landing ends disarmed;
+* fault injection: drop the link for N s, garbage bytes, malformed packets,
+  NACK a command, delay or swallow an ACK; deny commands for good;
+* optional MAVLink 2 signing: everything sent is signed, unsigned or wrongly
+  signed messages are ignored and counted.
+
+Run it with `autopilot_emulator --tcp 5760 --udp 14550` (see --help), or in
+a test as `Emulator(EmulatorConfig(...)).start()`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import selectors
+import signal
+import socket
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from drone_energy.model import FULL, ModelParams, load_params, next_level
+from msg_adapters import mavlink as mav
+from msg_adapters.mavlink_wire import load_signing_key, mavlink2, setup_signing, signing_counts
+
+MODES = mav.ARDUCOPTER_MODES
+MODE_NAMES = {v: k for k, v in MODES.items()}
+MAV_TYPE_QUADROTOR = 2
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
+ARM_FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces a disarm in flight
+
+
+@dataclass
+class EmulatorConfig:
+    host: str = "127.0.0.1"
+    tcp_port: int | None = None  # listen for one TCP client at a time
+    udp_port: int | None = None  # listen on UDP; reply to the last sender
+    udp_out: tuple[str, int] | None = None  # send UDP to this address (as PX4 does to 14540)
+    system_id: int = 1
+    component_id: int = 1
+    seed: int = 0
+    params: ModelParams = field(default_factory=ModelParams)
+    initial_level: float | None = None  # None: drawn from N(initial_mean, initial_sd)
+    step_period: float = 1.0  # s of wall time per model step of consumption while airborne
+    start_flying: bool = True  # armed and airborne in AUTO at start
+    heartbeat_period: float = 1.0
+    stream_rate: float = 0.0  # Hz of battery messages before anyone asks (ArduPilot: 0)
+    boot_unknown: int = 2  # first battery messages with 0 V and -1 %
+    cells: int = 4
+    capacity_mah: float = 5000.0
+    flying_current: float = 15.0  # A while airborne
+    rtl_duration: float = 3.0  # s flying home before the landing starts
+    land_duration: float = 2.0  # s from the landing start to touchdown (then disarmed)
+    takeoff_duration: float = 2.0  # s from the takeoff to cruising
+    deny: dict[int, int] = field(default_factory=dict)  # command -> MAV_RESULT, for good
+    signing_key: bytes | None = None
+    sign_outgoing_only: bool = False  # sign what we send, but accept unsigned (a misconfigured peer)
+
+
+class _Transport:
+    """One byte stream with its own pymavlink parser/encoder."""
+
+    def __init__(self, name: str, cfg: EmulatorConfig) -> None:
+        self.name = name
+        self.mav = mavlink2.MAVLink(self, srcSystem=cfg.system_id, srcComponent=cfg.component_id)
+        self.mav.robust_parsing = True
+        if cfg.signing_key is not None:
+            setup_signing(self.mav, cfg.signing_key, link_id=0, now=time.time())
+            if cfg.sign_outgoing_only:
+                self.mav.signing.allow_unsigned_callback = lambda _m, _i: True
+        self.out: list[bytes] = []
+
+    def write(self, buf: bytes) -> None:  # pymavlink's MAVLink.send writes here
+        self.out.append(bytes(buf))
+
+
+class Emulator:
+    def __init__(self, config: EmulatorConfig) -> None:
+        self.cfg = config
+        p = config.params
+        self.rng = np.random.default_rng(config.seed)
+        self.noise = np.random.default_rng([config.seed, 1])
+        self.faults = np.random.default_rng([config.seed, 2])
+        level = config.initial_level
+        if level is None:
+            level = float(np.clip(self.rng.normal(p.initial_mean, p.initial_sd), 0.0, FULL))
+        self.lock = threading.RLock()
+        self.level = float(level)
+        self.armed = config.start_flying
+        self.airborne = config.start_flying
+        self.mode = MODES["AUTO"] if config.start_flying else MODES["STABILIZE"]
+        self.phase = "flying" if config.start_flying else "landed"  # flying|returning|landing|landed|taking_off
+        self.phase_end = math.inf
+        self.battery_messages = 0
+        self.intervals: dict[int, float] = {}  # message id -> s
+        if config.stream_rate > 0:
+            self.intervals = {mav.MSG_ID_BATTERY_STATUS: 1 / config.stream_rate, mav.MSG_ID_SYS_STATUS: 1 / config.stream_rate}
+        self.next_send: dict[int, float] = {}
+        self.next_step = math.inf
+        self.next_heartbeat = 0.0
+        self.steps = 0
+        # fault injection
+        self.drop_until = -math.inf
+        self.nacks: dict[int, list[int]] = {}  # command -> results to answer next (one each)
+        self.swallow: dict[int, int] = {}  # command -> ACKs to swallow
+        self.ack_delays: dict[int, list[float]] = {}  # command -> delays for the next ACKs
+        self.pending_acks: list[tuple[float, Any]] = []  # (due, message)
+        # records for tests
+        self.commands: list[tuple[float, int, int]] = []  # (time, command, result)
+        self.battery_resets: list[tuple[float, float]] = []  # (time, percent)
+        self.events: list[tuple[float, str]] = []
+        self.counters = {"bad_data": 0, "errors": 0, "set_mode": 0, "received": 0}
+        self._sig_base = [0, 0]
+        # sockets
+        self.sel = selectors.DefaultSelector()
+        self.tcp_listen: socket.socket | None = None
+        self.tcp_client: socket.socket | None = None
+        self.tcp = _Transport("tcp", config)
+        self.udp_sock: socket.socket | None = None
+        self.udp_peer: tuple[str, int] | None = config.udp_out
+        self.udp = _Transport("udp", config)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.t0 = time.monotonic()
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def open(self) -> None:
+        c = self.cfg
+        if c.tcp_port is not None:
+            self._listen_tcp()
+        if c.udp_port is not None or c.udp_out is not None:
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind((c.host, c.udp_port or 0))
+            s.setblocking(False)
+            self.udp_sock = s
+            self.sel.register(s, selectors.EVENT_READ, "udp")
+        if self.airborne:
+            self.next_step = time.monotonic() + c.step_period
+
+    def _listen_tcp(self) -> None:
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind((self.cfg.host, self.cfg.tcp_port))
+        s.listen(1)
+        s.setblocking(False)
+        self.tcp_listen = s
+        self.sel.register(s, selectors.EVENT_READ, "accept")
+
+    def start(self) -> Emulator:
+        self.open()
+        self._thread = threading.Thread(target=self.run, name="autopilot-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self.close()
+
+    def close(self) -> None:
+        for s in (self.tcp_client, self.tcp_listen, self.udp_sock):
+            if s is not None:
+                try:
+                    self.sel.unregister(s)
+                except (KeyError, ValueError):
+                    pass
+                s.close()
+        self.tcp_client = self.tcp_listen = self.udp_sock = None
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._once(0.01)
+            except Exception as exc:  # noqa: BLE001 - the emulator keeps serving, and says so
+                self.counters["errors"] += 1
+                self._event(f"error: {type(exc).__name__}: {exc}")
+
+    def _once(self, timeout: float) -> None:
+        for key, _ in self.sel.select(timeout):
+            self._readable(key.data, key.fileobj)
+        with self.lock:
+            now = time.monotonic()
+            self._advance(now)
+            self._telemetry(now)
+            self._flush_acks(now)
+            self._flush()
+
+    # ------------------------------------------------------------------ fault injection (thread-safe)
+
+    def drop_link(self, seconds: float) -> None:
+        """Silence both ways for `seconds`; a TCP client is disconnected and refused meanwhile."""
+        with self.lock:
+            self.drop_until = time.monotonic() + seconds
+            self._event(f"link dropped for {seconds:.1f} s")
+            self._close_tcp_client()
+
+    def send_garbage(self, nbytes: int = 256) -> None:
+        """Random bytes, some of them MAVLink start markers, on every open link."""
+        with self.lock:
+            data = bytearray(self.faults.integers(0, 256, nbytes, dtype=np.uint8).tobytes())
+            for i in range(0, len(data), 17):
+                data[i] = 0xFD  # start-of-frame markers, so the parser tries and fails
+            self._raw(bytes(data))
+            self._event(f"sent {nbytes} garbage bytes")
+
+    def send_malformed(self) -> None:
+        """Framed packets that are wrong: bad CRC, truncated, unknown id, absurd battery fields."""
+        with self.lock:
+            for t in self._transports():
+                good = self._battery_status_msg().pack(t.mav)
+                bad_crc = bytearray(good)
+                bad_crc[-1] ^= 0xFF
+                t.out.append(bytes(bad_crc))
+                t.out.append(good[: len(good) // 2])
+                t.out.append(bytes([0xFD, 4, 0, 0, 7, self.cfg.system_id, 1, 0xAB, 0xCD, 0xEF, 1, 2, 3, 4, 0, 0]))
+                absurd = mavlink2.MAVLink_battery_status_message(
+                    0, 0, 99, -32768, [0] * 10, -32768, -5, -7, -100, -1, 250, [0, 0, 0, 0], 99, 0xFFFFFFFF
+                )
+                t.out.append(absurd.pack(t.mav))
+                hb = mavlink2.MAVLink_heartbeat_message(250, 250, 255, 0xFFFFFFFF, 250, 3)
+                t.out.append(hb.pack(t.mav))
+            self._event("sent malformed packets")
+
+    def nack_next(self, command: int, result: int = mav.RESULT_DENIED, count: int = 1) -> None:
+        with self.lock:
+            self.nacks.setdefault(command, []).extend([result] * count)
+
+    def swallow_acks(self, command: int, count: int = 1) -> None:
+        with self.lock:
+            self.swallow[command] = self.swallow.get(command, 0) + count
+
+    def delay_acks(self, command: int, seconds: float, count: int = 1) -> None:
+        with self.lock:
+            self.ack_delays.setdefault(command, []).extend([seconds] * count)
+
+    def set_level(self, percent: float) -> None:
+        with self.lock:
+            self.level = float(np.clip(percent, 0.0, FULL))
+
+    # ------------------------------------------------------------------ state for tests
+
+    def snapshot(self) -> dict[str, Any]:
+        with self.lock:
+            bad, unsigned = self.signing_rejects()
+            return {
+                "level": self.level,
+                "armed": self.armed,
+                "airborne": self.airborne,
+                "mode": MODE_NAMES.get(self.mode, str(self.mode)),
+                "phase": self.phase,
+                "steps": self.steps,
+                "battery_resets": list(self.battery_resets),
+                "commands": list(self.commands),
+                "bad_signature": bad,
+                "unsigned_rejected": unsigned,
+                **self.counters,
+            }
+
+    def signing_rejects(self) -> tuple[int, int]:
+        bad, unsigned = self._sig_base
+        for t in (self.tcp, self.udp):
+            b, u = signing_counts(t.mav)
+            bad, unsigned = bad + b, unsigned + u
+        return bad, unsigned
+
+    def commands_of(self, command: int) -> list[tuple[float, int, int]]:
+        with self.lock:
+            return [c for c in self.commands if c[1] == command]
+
+    # ------------------------------------------------------------------ sockets
+
+    def _dropped(self) -> bool:
+        return time.monotonic() < self.drop_until
+
+    def _readable(self, kind: str, sock: Any) -> None:
+        if kind == "accept":
+            try:
+                client, _ = sock.accept()
+            except OSError:
+                return
+            if self._dropped():
+                client.close()  # the link is down: refuse
+                return
+            self._close_tcp_client()
+            client.setblocking(False)
+            client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.tcp_client = client
+            self._reset_transport("tcp")
+            self.sel.register(client, selectors.EVENT_READ, "tcp")
+            self._event("tcp client connected")
+        elif kind == "tcp":
+            try:
+                data = sock.recv(4096)
+            except BlockingIOError:
+                return
+            except OSError:
+                data = b""
+            if not data:
+                self._close_tcp_client()
+                return
+            if not self._dropped():
+                self._parse(self.tcp, data)
+        elif kind == "udp":
+            try:
+                data, addr = sock.recvfrom(65535)
+            except OSError:
+                return
+            if self._dropped():
+                return
+            if self.cfg.udp_out is None:
+                self.udp_peer = addr
+            self._parse(self.udp, data)
+
+    def _reset_transport(self, name: str) -> None:
+        # A new TCP client is a new stream: a fresh parser (and signing stream state).
+        old = self.tcp
+        b, u = signing_counts(old.mav)
+        self._sig_base = [self._sig_base[0] + b, self._sig_base[1] + u]
+        self.tcp = _Transport(name, self.cfg)
+
+    def _close_tcp_client(self) -> None:
+        if self.tcp_client is not None:
+            try:
+                self.sel.unregister(self.tcp_client)
+            except (KeyError, ValueError):
+                pass
+            self.tcp_client.close()
+            self.tcp_client = None
+            self._event("tcp client disconnected")
+
+    def _transports(self) -> list[_Transport]:
+        out = []
+        if self.tcp_client is not None:
+            out.append(self.tcp)
+        if self.udp_sock is not None and self.udp_peer is not None:
+            out.append(self.udp)
+        return out
+
+    def _send(self, msg: Any) -> None:
+        if self._dropped():
+            return
+        for t in self._transports():
+            t.out.append(msg.pack(t.mav))
+            t.mav.seq = (t.mav.seq + 1) % 256
+
+    def _raw(self, data: bytes) -> None:
+        for t in self._transports():
+            t.out.append(data)
+
+    def _flush(self) -> None:
+        if self._dropped():
+            self.tcp.out.clear()
+            self.udp.out.clear()
+            return
+        if self.tcp.out and self.tcp_client is not None:
+            data = b"".join(self.tcp.out)
+            self.tcp.out.clear()
+            try:
+                self.tcp_client.sendall(data)
+            except OSError:
+                self._close_tcp_client()
+        self.tcp.out.clear()
+        if self.udp.out and self.udp_sock is not None and self.udp_peer is not None:
+            for packet in self.udp.out:
+                try:
+                    self.udp_sock.sendto(packet, self.udp_peer)
+                except OSError:
+                    pass
+        self.udp.out.clear()
+
+    def _parse(self, t: _Transport, data: bytes) -> None:
+        try:
+            msgs = t.mav.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001
+            self.counters["bad_data"] += 1
+            return
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.counters["bad_data"] += 1
+                continue
+            self.counters["received"] += 1
+            try:
+                self._handle(msg)
+            except Exception as exc:  # noqa: BLE001
+                self.counters["errors"] += 1
+                self._event(f"error handling {kind}: {exc}")
+
+    # ------------------------------------------------------------------ vehicle
+
+    def _handle(self, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind == "COMMAND_LONG":
+            if msg.target_system not in (0, self.cfg.system_id):
+                return
+            self._command(msg)
+        elif kind == "SET_MODE":
+            if msg.target_system in (0, self.cfg.system_id):
+                self.counters["set_mode"] += 1
+                self._set_mode(int(msg.custom_mode))
+
+    def _command(self, msg: Any) -> None:
+        now = time.monotonic()
+        cmd = int(msg.command)
+        if self.nacks.get(cmd):
+            result = self.nacks[cmd].pop(0)
+        elif cmd in self.cfg.deny:
+            result = self.cfg.deny[cmd]
+        else:
+            result = self._execute(cmd, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7])
+        self.commands.append((now, cmd, result))
+        self._event(f"{mav.command_name(cmd)} -> {mav.result_name(result)}")
+        if self.swallow.get(cmd, 0) > 0:
+            self.swallow[cmd] -= 1
+            return
+        ack = mavlink2.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        delay = self.ack_delays[cmd].pop(0) if self.ack_delays.get(cmd) else 0.0
+        self.pending_acks.append((now + delay, ack))
+
+    def _execute(self, cmd: int, p: list[float]) -> int:
+        if cmd == mav.CMD_NAV_RETURN_TO_LAUNCH:
+            self._set_mode(MODES["RTL"])
+            return mav.RESULT_ACCEPTED
+        if cmd == mav.CMD_NAV_LAND:
+            self._set_mode(MODES["LAND"])
+            return mav.RESULT_ACCEPTED
+        if cmd == mav.CMD_DO_SET_MODE:
+            if not math.isfinite(p[1]) or int(p[1]) not in MODE_NAMES:
+                return mav.RESULT_FAILED  # as ArduPilot for an unknown mode
+            self._set_mode(int(p[1]))
+            return mav.RESULT_ACCEPTED
+        if cmd == mav.CMD_COMPONENT_ARM_DISARM:
+            if p[0] == 1.0:
+                self.armed = True
+                return mav.RESULT_ACCEPTED
+            if self.airborne and p[1] != ARM_FORCE_MAGIC:
+                return mav.RESULT_FAILED
+            self._disarm("disarmed by command")
+            return mav.RESULT_ACCEPTED
+        if cmd == mav.CMD_NAV_TAKEOFF:
+            if not self.armed or self.airborne or self.mode != MODES["GUIDED"]:
+                return mav.RESULT_FAILED
+            self.airborne = True
+            self.phase, self.phase_end = "taking_off", time.monotonic() + self.cfg.takeoff_duration
+            self.next_step = time.monotonic() + self.cfg.step_period
+            self._event("taking off")
+            return mav.RESULT_ACCEPTED
+        if cmd == mav.CMD_BATTERY_RESET:
+            if not math.isfinite(p[1]) or not 0 <= p[1] <= 100:
+                return mav.RESULT_DENIED
+            self.level = float(p[1])
+            self.battery_resets.append((time.monotonic(), float(p[1])))
+            return mav.RESULT_ACCEPTED
+        if cmd == mav.CMD_SET_MESSAGE_INTERVAL:
+            if not math.isfinite(p[0]) or not math.isfinite(p[1]):
+                return mav.RESULT_DENIED
+            msg_id, interval = int(p[0]), p[1]
+            if msg_id not in (mav.MSG_ID_BATTERY_STATUS, mav.MSG_ID_SYS_STATUS):
+                return mav.RESULT_UNSUPPORTED
+            if interval < 0:
+                self.intervals.pop(msg_id, None)
+            else:
+                self.intervals[msg_id] = max(interval, 10_000.0) / 1e6 if interval > 0 else 1.0
+            return mav.RESULT_ACCEPTED
+        return mav.RESULT_UNSUPPORTED
+
+    def _set_mode(self, mode: int) -> None:
+        self.mode = mode
+        now = time.monotonic()
+        if mode == MODES["RTL"] and self.airborne:
+            self.phase, self.phase_end = "returning", now + self.cfg.rtl_duration
+        elif mode == MODES["LAND"] and self.airborne:
+            self.phase, self.phase_end = "landing", now + self.cfg.land_duration
+        self._event(f"mode {MODE_NAMES.get(mode, mode)}")
+
+    def _disarm(self, why: str) -> None:
+        self.armed = False
+        self.airborne = False
+        self.phase, self.phase_end = "landed", math.inf
+        self.next_step = math.inf
+        self._event(why)
+
+    def _advance(self, now: float) -> None:
+        p = self.cfg.params
+        while self.airborne and now >= self.next_step:
+            d = self.rng.normal(p.mean_consumption, p.sd_consumption)
+            self.level = float(next_level(self.level, 0.0, d))
+            self.steps += 1
+            self.next_step += self.cfg.step_period
+        if now >= self.phase_end:
+            if self.phase == "returning":
+                self.phase, self.phase_end = "landing", now + self.cfg.land_duration
+            elif self.phase == "landing":
+                self._disarm("landed and disarmed")
+            elif self.phase == "taking_off":
+                self.phase, self.phase_end = "flying", math.inf
+
+    # ------------------------------------------------------------------ telemetry
+
+    def _telemetry(self, now: float) -> None:
+        if now >= self.next_heartbeat:
+            self.next_heartbeat = now + self.cfg.heartbeat_period
+            base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+            status = MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+            ap = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+            hb = mavlink2.MAVLink_heartbeat_message(MAV_TYPE_QUADROTOR, ap, base, self.mode, status, 3)
+            self._send(hb)
+        for msg_id, interval in self.intervals.items():
+            if now < self.next_send.get(msg_id, 0.0):
+                continue
+            self.next_send[msg_id] = now + interval
+            self._battery(msg_id, now)
+
+    def _reading(self) -> float:
+        """A gauge reading: the true level plus N(0, sd_observation), within 0..100."""
+        y = self.level + self.noise.normal(0.0, self.cfg.params.sd_observation)
+        return float(np.clip(y, 0.0, FULL))
+
+    def _battery(self, msg_id: int, now: float) -> None:
+        booting = self.battery_messages < self.cfg.boot_unknown
+        self.battery_messages += 1
+        if msg_id == mav.MSG_ID_SYS_STATUS:
+            if booting:
+                volts_mv, current, remaining = 0, -1, -1
+            else:
+                y = self._reading()
+                volts_mv, current, remaining = int(round(self._cell_mv(y) * self.cfg.cells)), self._current_ca(), round(y)
+            self._send(mavlink2.MAVLink_sys_status_message(0, 0, 0, 250, volts_mv, current, remaining, 0, 0, 0, 0, 0, 0))
+        else:
+            self._send(self._battery_status_msg(booting))
+
+    def _battery_status_msg(self, booting: bool = False) -> Any:
+        c = self.cfg
+        if booting:
+            return mavlink2.MAVLink_battery_status_message(
+                0, 1, 1, mav.INT16_MAX, [mav.UINT16_MAX] * 10, -1, -1, -1, -1, 0, 0, [0, 0, 0, 0], 0, 0
+            )
+        y = self._reading()
+        cell = int(round(self._cell_mv(y)))
+        cells = [cell] * c.cells + [mav.UINT16_MAX] * (10 - c.cells)
+        consumed = (FULL - y) / FULL * c.capacity_mah  # mAh
+        time_left = int((c.capacity_mah - consumed) / 1000.0 / c.flying_current * 3600) if self.airborne else 0
+        state = mav.CHARGE_STATE_OK if y > 20 else (mav.CHARGE_STATE_LOW if y > 10 else mav.CHARGE_STATE_CRITICAL)
+        return mavlink2.MAVLink_battery_status_message(
+            0, 1, 1, 3000, cells[:10], self._current_ca(), int(consumed), int(consumed * 3.6 * c.cells * 3.7 / 100),
+            round(y), time_left, state, [0, 0, 0, 0], 0, 0,
+        )
+
+    def _cell_mv(self, percent: float) -> float:
+        # A plain linear open-circuit curve, 3.3 V empty to 4.2 V full: the emulator's own.
+        return 3300.0 + 9.0 * percent
+
+    def _current_ca(self) -> int:
+        return int(self.cfg.flying_current * 100) if self.airborne else 0
+
+    def _flush_acks(self, now: float) -> None:
+        due = [a for a in self.pending_acks if a[0] <= now]
+        if due:
+            self.pending_acks = [a for a in self.pending_acks if a[0] > now]
+            for _, ack in due:
+                self._send(ack)
+
+    def _event(self, text: str) -> None:
+        self.events.append((time.monotonic() - self.t0, text))
+        del self.events[:-500]
+
+
+# ---------------------------------------------------------------------- command line
+
+
+def _result(text: str) -> int:
+    names = {v: k for k, v in mav.RESULT_NAMES.items()}
+    return names[text.upper()] if text.upper() in names else int(text)
+
+
+def _fault(text: str) -> dict[str, str]:
+    kind, _, rest = text.partition(":")
+    spec = dict(kv.split("=", 1) for kv in rest.split(",") if kv)
+    spec["kind"] = kind
+    return spec
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="autopilot_emulator", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    ap.add_argument("--tcp", type=int, help="TCP port to serve (one client at a time), e.g. 5760")
+    ap.add_argument("--udp", type=int, help="UDP port to listen on; replies go to the last sender")
+    ap.add_argument("--udp-out", help="HOST:PORT to send UDP to (PX4-style, e.g. 127.0.0.1:14540)")
+    ap.add_argument("--config", help="config YAML whose model: section drives the battery (default: embedded)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--initial-level", type=float, help="start level in %% (default: drawn from the model)")
+    ap.add_argument("--step-period", type=float, default=1.0, help="s of wall time per model step while airborne")
+    ap.add_argument("--on-ground", action="store_true", help="start landed and disarmed (default: flying in AUTO)")
+    ap.add_argument("--stream-rate", type=float, default=0.0, help="Hz of battery messages before any request")
+    ap.add_argument("--boot-unknown", type=int, default=2, help="first battery messages that read 0 V, -1 %%")
+    ap.add_argument("--rtl-duration", type=float, default=3.0)
+    ap.add_argument("--land-duration", type=float, default=2.0)
+    ap.add_argument("--takeoff-duration", type=float, default=2.0)
+    ap.add_argument("--deny", action="append", default=[], metavar="CMD[=RESULT]", help="always refuse a command id")
+    ap.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="drop:at=S,for=S | garbage:at=S,bytes=N | malformed:at=S | nack:cmd=N,result=DENIED[,count=N] | "
+        "delay:cmd=N,s=S[,count=N] | swallow:cmd=N[,count=N]",
+    )
+    ap.add_argument("--signing-key-file", help="MAVLink 2 signing key (64 hex digits or a passphrase)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.tcp is None and args.udp is None and args.udp_out is None:
+        print("autopilot_emulator: error: give --tcp, --udp or --udp-out", file=sys.stderr)
+        return 2
+    try:
+        params = load_params(args.config) if args.config else ModelParams()
+        key = load_signing_key(args.signing_key_file) if args.signing_key_file else None
+        deny = {}
+        for d in args.deny:
+            cmd, _, res = d.partition("=")
+            deny[int(cmd)] = _result(res) if res else mav.RESULT_DENIED
+        faults = [_fault(f) for f in args.fault]
+        udp_out = None
+        if args.udp_out:
+            host, _, port = args.udp_out.rpartition(":")
+            udp_out = (host, int(port))
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"autopilot_emulator: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a ConfigError
+        print(f"autopilot_emulator: error: {exc}", file=sys.stderr)
+        return 2
+    cfg = EmulatorConfig(
+        host=args.host, tcp_port=args.tcp, udp_port=args.udp, udp_out=udp_out, seed=args.seed, params=params,
+        initial_level=args.initial_level, step_period=args.step_period, start_flying=not args.on_ground,
+        stream_rate=args.stream_rate, boot_unknown=args.boot_unknown, rtl_duration=args.rtl_duration,
+        land_duration=args.land_duration, takeoff_duration=args.takeoff_duration, deny=deny, signing_key=key,
+    )
+    emu = Emulator(cfg)
+    try:
+        emu.open()
+    except OSError as exc:
+        print(f"autopilot_emulator: error: cannot listen: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(f"autopilot_emulator: serving tcp={args.tcp} udp={args.udp} udp_out={args.udp_out} level={emu.level:.1f} %", flush=True)
+    start = time.monotonic()
+    todo = sorted(faults, key=lambda f: float(f.get("at", 0)))
+    while not stop.is_set():
+        emu._once(0.01)
+        elapsed = time.monotonic() - start
+        while todo and float(todo[0].get("at", 0)) <= elapsed:
+            _apply(emu, todo.pop(0))
+    emu.close()
+    print(json.dumps({k: v for k, v in emu.snapshot().items() if k != "commands"}), flush=True)
+    return 0
+
+
+def _apply(emu: Emulator, f: dict[str, str]) -> None:
+    kind = f["kind"]
+    if kind == "drop":
+        emu.drop_link(float(f.get("for", 3)))
+    elif kind == "garbage":
+        emu.send_garbage(int(f.get("bytes", 256)))
+    elif kind == "malformed":
+        emu.send_malformed()
+    elif kind == "nack":
+        emu.nack_next(int(f["cmd"]), _result(f.get("result", "DENIED")), int(f.get("count", 1)))
+    elif kind == "delay":
+        emu.delay_acks(int(f["cmd"]), float(f.get("s", 2)), int(f.get("count", 1)))
+    elif kind == "swallow":
+        emu.swallow_acks(int(f["cmd"]), int(f.get("count", 1)))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

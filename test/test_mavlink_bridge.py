@@ -1,0 +1,255 @@
+"""The mavlink_bridge process against the autopilot emulator, over loopback, with faults.
+
+The bridge runs as its installed console script (real rclpy, real pymavlink);
+the emulator runs in this process (real sockets, real MAVLink 2) so that the
+tests can inject faults and read what it received.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+import threading
+
+import pytest
+from mavlink_harness import BIN, Probe, bridge_args, free_port
+
+from msg_adapters import mavlink as mav
+from sim.autopilot_emulator import Emulator, EmulatorConfig
+
+SHORT = dict(rtl_duration=0.6, land_duration=0.4, takeoff_duration=0.3, heartbeat_period=0.2)
+
+
+@pytest.fixture
+def probe(request):
+    ns = f"/drone_{request.node.name.split('[')[0][-20:].replace('test_', '')}"
+    p = Probe(ns)
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def emulators():
+    started: list[Emulator] = []
+
+    def make(**kw) -> Emulator:
+        emu = Emulator(EmulatorConfig(**{**SHORT, **kw})).start()
+        started.append(emu)
+        return emu
+
+    yield make
+    for emu in started:
+        emu.stop()
+
+
+def alive(proc) -> bool:
+    return proc.poll() is None
+
+
+def output(procs, proc) -> str:
+    procs.stop(proc)
+    return proc.stdout.read() if proc.stdout else ""
+
+
+def test_telemetry_over_tcp(procs, probe, emulators, wait_until):
+    port = free_port()
+    bridge = procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
+    # The autopilot boots once the bridge and the probe see each other, so no message is missed.
+    wait_until(lambda: probe.node.count_publishers(f"{probe.ns}/battery_state") > 0 and probe.diagnostics, what="discovery")
+    emu = emulators(tcp_port=port, seed=3, initial_level=70.0, step_period=100.0, boot_unknown=4)
+    wait_until(lambda: sum(math.isfinite(m.percentage) for m in probe.battery) >= 10, timeout=20, what="readings")
+    first = probe.battery[0]
+    assert math.isnan(first.percentage) and math.isnan(first.voltage) and not first.present  # the booting autopilot
+    good = [m for m in probe.battery if math.isfinite(m.percentage)]
+    for m in good:
+        pct = m.percentage * 100
+        assert abs(pct - 70.0) < 10 and pct == pytest.approx(round(pct), abs=1e-4)  # whole percent on the wire
+        assert m.voltage == pytest.approx(4 * (3.3 + 0.009 * pct), abs=0.021)  # same reading, before rounding
+        assert list(m.cell_voltage) == pytest.approx([m.voltage / 4] * 4, abs=0.001)
+        assert m.current == pytest.approx(-15.0) and m.temperature == pytest.approx(30.0)
+        assert m.power_supply_status == 2 and m.power_supply_health == 1 and m.present
+    # the streams were asked for: the emulator sends nothing until then
+    intervals = emu.commands_of(mav.CMD_SET_MESSAGE_INTERVAL)
+    assert len(intervals) == 2 and all(c[2] == mav.RESULT_ACCEPTED for c in intervals)
+    d = wait_until(lambda: probe.diag().get("streams_accepted") == "1,147" and probe.diag(), what="diagnostics")
+    assert d["link_state"] == "UP" and d["_level"] == "0" and d["autopilot"] == "1/1"
+    assert alive(bridge)
+    assert procs.stop(bridge) == 0
+
+
+def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until):
+    port = free_port(socket.SOCK_DGRAM)
+    emu = emulators(udp_port=port, seed=4, initial_level=35.0, step_period=2.0)
+    emu.nack_next(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_TEMPORARILY_REJECTED)
+    emu.delay_acks(mav.CMD_BATTERY_RESET, 0.5)  # under the ACK timeout: no re-send
+    emu.swallow_acks(mav.CMD_NAV_TAKEOFF)  # lost ACK: re-sent, the emulator then refuses (airborne)
+    procs.start(bridge_args(probe.ns, f"udpout:127.0.0.1:{port}", resume="takeoff", takeoff_altitude=5.0))
+    wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
+    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
+    level = emu.snapshot()["level"]
+    probe.send(40.0)
+    wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
+    for _ in range(5):
+        probe.send(25.0)  # a cycle in progress is never restarted
+    wait_until(lambda: probe.states[-1] == "IDLE" and "RESUMING" in probe.states, timeout=30, what="cycle end")
+    assert probe.states == ["IDLE", "RETURNING", "LANDING", "CHARGING", "RESUMING", "IDLE"]
+    snap = emu.snapshot()
+    assert len(snap["battery_resets"]) == 1
+    assert abs(snap["battery_resets"][0][1] - (level + 40.0)) < 10.0  # the noisy reading at the request + 40
+    rtl = emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)
+    assert [c[2] for c in rtl] == [mav.RESULT_TEMPORARILY_REJECTED, mav.RESULT_ACCEPTED]
+    assert len(emu.commands_of(mav.CMD_BATTERY_RESET)) == 1
+    takeoffs = emu.commands_of(mav.CMD_NAV_TAKEOFF)
+    assert [c[2] for c in takeoffs] == [mav.RESULT_ACCEPTED, mav.RESULT_FAILED]
+    d = wait_until(lambda: probe.diag().get("cycles_failed") == "1" and probe.diag(), what="diagnostics")
+    # The re-sent takeoff was refused (already airborne): reported, not retried.
+    assert "NAV_TAKEOFF FAILED" in d["last_outcome"] and d["_level"] == "2"
+    assert d["cycles_started"] == "1" and int(d["recharge_cmd_ignored"]) >= 5
+    assert snap["airborne"] and snap["armed"] and snap["mode"] == "GUIDED"
+
+
+def test_denied_return_is_reported_not_retried(procs, probe, emulators, wait_until):
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=5, deny={mav.CMD_NAV_RETURN_TO_LAUNCH: mav.RESULT_DENIED})
+    procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
+    wait_until(lambda: probe.diag().get("link_state") == "UP", timeout=20, what="link up")
+    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
+    probe.send(30.0)
+    d = wait_until(lambda: probe.diag().get("cycles_failed") == "1" and probe.diag(), timeout=10, what="failure")
+    assert "NAV_RETURN_TO_LAUNCH DENIED" in d["last_outcome"] and d["_level"] == "2"
+    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == 1
+    assert emu.snapshot()["battery_resets"] == []
+
+
+def test_link_loss_and_recovery_without_duplicate_cycles(procs, probe, emulators, wait_until):
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=6, initial_level=30.0, step_period=0.5, rtl_duration=1.5)
+    procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
+    wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
+    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
+    probe.send(50.0)
+    wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
+    emu.drop_link(3.0)  # 2x the bridge's link timeout; the vehicle lands meanwhile
+    wait_until(lambda: probe.ever(lambda d: d["link_state"] != "UP" and d["_level"] == "2"), what="loss reported")
+    # Meanwhile the belief node goes on commanding at each step: never a second cycle.
+    stop = threading.Event()
+
+    def keep_commanding() -> None:
+        while not stop.wait(0.2):
+            probe.send(50.0)
+
+    sender = threading.Thread(target=keep_commanding, daemon=True)
+    sender.start()
+    try:
+        wait_until(lambda: "CHARGING" in probe.states, timeout=20, what="CHARGING after the outage")
+    finally:
+        stop.set()
+        sender.join()
+    wait_until(lambda: probe.states[-1] == "IDLE", timeout=20, what="cycle end")
+    d = wait_until(lambda: probe.diag().get("cycles_completed") == "1" and probe.diag(), what="diagnostics")
+    assert d["cycles_started"] == "1" and d["link_state"] == "UP" and int(d["link_losses"]) >= 1
+    assert int(d["connects"]) >= 2 and int(d["recharge_cmd_ignored"]) >= 1
+    assert len(emu.snapshot()["battery_resets"]) == 1
+    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == 1
+    assert probe.states.count("RETURNING") == 1
+
+
+def test_garbage_and_malformed_do_not_crash_or_stall(procs, probe, emulators, wait_until):
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=7, initial_level=40.0, step_period=0.5)
+    bridge = procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
+    wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
+    for _ in range(15):
+        emu.send_garbage(3000)
+        emu.send_malformed()
+        n = len(probe.battery)
+        wait_until(lambda n=n: len(probe.battery) > n, what="telemetry between bursts")
+    n = len(probe.battery)
+    wait_until(lambda: sum(math.isfinite(m.percentage) for m in probe.battery[n:]) >= 5, what="telemetry after garbage")
+    d = wait_until(lambda: int(probe.diag().get("bad_data", 0)) > 15 and probe.diag(), what="bad data counted")
+    assert d["link_losses"] == "0" and d["callback_errors"] == "0" and d["link_state"] == "UP"
+    # and the bridge still does its job
+    probe.send(30.0)
+    wait_until(lambda: probe.states[-1] == "IDLE" and "CHARGING" in probe.states, timeout=20, what="cycle")
+    assert len(emu.snapshot()["battery_resets"]) == 1 and alive(bridge)
+
+
+@pytest.fixture
+def keys(tmp_path):
+    good, wrong = tmp_path / "good.key", tmp_path / "wrong.key"
+    good.write_text("drone energy test key\n")
+    wrong.write_text("a different key\n")
+    return good, wrong
+
+
+def test_signing_both_sides(procs, probe, emulators, keys, wait_until):
+    from msg_adapters.mavlink_wire import load_signing_key
+
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=8, initial_level=30.0, signing_key=load_signing_key(keys[0]))
+    procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}", signing_key_file=str(keys[0])))
+    wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="signed telemetry")
+    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
+    probe.send(20.0)
+    wait_until(lambda: len(emu.snapshot()["battery_resets"]) == 1, timeout=20, what="signed commands executed")
+    snap = emu.snapshot()
+    assert snap["unsigned_rejected"] == 0 and snap["bad_signature"] == 0
+
+
+def test_signing_on_the_autopilot_rejects_unsigned_commands(procs, probe, emulators, keys, wait_until):
+    from msg_adapters.mavlink_wire import load_signing_key
+
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=9, signing_key=load_signing_key(keys[0]))
+    procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))  # no key
+    wait_until(lambda: probe.diag().get("link_state") == "UP", timeout=20, what="link up")
+    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
+    probe.send(20.0)
+    d = wait_until(lambda: probe.diag().get("cycles_failed") == "1" and probe.diag(), timeout=15, what="failure")
+    assert "no ACK after 3 attempts" in d["last_outcome"]
+    snap = emu.snapshot()
+    assert snap["commands"] == [] and snap["unsigned_rejected"] >= 3  # 2 stream requests + 3 RTL, and heartbeats
+    assert not any(math.isfinite(m.percentage) for m in probe.battery)  # no stream was ever turned on
+
+
+@pytest.mark.parametrize("peer", ["unsigned", "wrong key"])
+def test_signing_on_the_bridge_ignores_unsigned_and_wrongly_signed(procs, probe, emulators, keys, wait_until, peer):
+    from msg_adapters.mavlink_wire import load_signing_key
+
+    port = free_port()
+    key = None if peer == "unsigned" else load_signing_key(keys[1])
+    emulators(tcp_port=port, seed=10, signing_key=key, stream_rate=10.0)
+    procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}", signing_key_file=str(keys[0])))
+    counter = "unsigned_rejected" if peer == "unsigned" else "bad_signature"
+    d = wait_until(lambda: int(probe.diag().get(counter, 0)) >= 20 and probe.diag(), timeout=20, what=counter)
+    assert d["link_state"] != "UP" and d["messages"] == "0" and d["_level"] == "2"
+    assert probe.battery == []
+
+
+def test_emulator_cli_udp_px4_style_with_scheduled_faults(procs, probe, wait_until):
+    port = free_port(socket.SOCK_DGRAM)
+    emu = procs.start(
+        [str(BIN / "autopilot_emulator"), "--udp-out", f"127.0.0.1:{port}", "--seed", "11", "--initial-level", "60",
+         "--fault", "garbage:at=4,bytes=4000", "--fault", "drop:at=6,for=3", "--fault", "malformed:at=10"],
+    )
+    bridge = procs.start(bridge_args(probe.ns, f"udpin:127.0.0.1:{port}"))
+    wait_until(lambda: probe.diag().get("link_state") == "UP", timeout=20, what="link up")  # before the faults
+    wait_until(lambda: probe.ever(lambda d: int(d["link_losses"]) >= 1), timeout=25, what="link loss")
+    wait_until(lambda: probe.ever(lambda d: int(d["link_losses"]) >= 1 and d["link_state"] == "UP"), timeout=25,
+               what="recovery")
+    n = len(probe.battery)
+    wait_until(lambda: sum(math.isfinite(m.percentage) for m in probe.battery[n:]) >= 3, what="telemetry again")
+    assert alive(bridge)
+    assert procs.stop(emu, signal.SIGINT) == 0
+    summary = json.loads(emu.stdout.read().strip().splitlines()[-1])
+    assert summary["received"] > 0 and summary["errors"] == 0
+    assert procs.stop(bridge) == 0
+
+
+def test_bridge_rejects_bad_parameters(procs):
+    proc = procs.start(bridge_args("/drone_bad", "tcp:127.0.0.1:1", return_method="teleport"))
+    assert proc.wait(timeout=30) == 2
+    assert "return_method" in proc.stdout.read()
+
