@@ -29,6 +29,7 @@ FAST = {
     "retry_delay": 0.3,
     "land_timeout": 20.0,
     "charge_timeout": 10.0,
+    "step_period": 0.0,  # every battery message is published
 }
 
 

@@ -225,7 +225,7 @@ def test_signing_on_the_bridge_ignores_unsigned_and_wrongly_signed(procs, probe,
     counter = "unsigned_rejected" if peer == "unsigned" else "bad_signature"
     d = wait_until(lambda: int(probe.diag().get(counter, 0)) >= 20 and probe.diag(), timeout=20, what=counter)
     assert d["link_state"] != "UP" and d["messages"] == "0" and d["_level"] == "2"
-    assert probe.battery == []
+    assert not any(m.present for m in probe.battery)  # nothing believed from the link
 
 
 def test_emulator_cli_udp_px4_style_with_scheduled_faults(procs, probe, wait_until):

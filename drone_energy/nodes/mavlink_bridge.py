@@ -22,15 +22,14 @@ import sys
 import time
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, String
 
+from drone_energy.nodes import run_node
 from drone_energy.nodes.mavlink_link import UP, MavlinkLink
 from msg_adapters import mavlink as mav
 from msg_adapters.mavlink_ros import to_battery_state
@@ -49,17 +48,19 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "source_component": (191, "our MAVLink component id (191: MAV_COMP_ID_ONBOARD_COMPUTER)"),
     "target_system": (0, "the autopilot's system id; 0: the first autopilot HEARTBEAT heard"),
     "heartbeat_period": (1.0, "s between our HEARTBEATs"),
-    "link_timeout": (3.0, "s without an autopilot HEARTBEAT before the link counts as lost and is reopened"),
+    "link_timeout": (3.0, "s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, "
+                     "UDP keeps listening)"),
     "reconnect_period": (1.0, "s between attempts to open the connection"),
     "telemetry_rate": (2.0, "Hz requested for BATTERY_STATUS and SYS_STATUS (SET_MESSAGE_INTERVAL)"),
     "telemetry_timeout": (5.0, "s without battery telemetry on an up link before the streams are requested again"),
     "battery_id": (0, "BATTERY_STATUS id to use; -1: any"),
     "capacity_ah": (float("nan"), "pack capacity in Ah, for BatteryState.charge; NaN: unknown"),
     "frame_id": ("", "BatteryState header.frame_id"),
-    "step_period": (0.0, "s of wall time per model step: battery_state is published once per period with the latest "
-                    "known reading of the period (an all-NaN message if none); 0: publish every battery message"),
-    "publish_during_cycle": (False, "keep publishing battery_state during a recharge cycle (default: pause, so the cycle "
-                             "takes no model steps)"),
+    "step_period": (1.0, "s of wall time per model step (set the belief_node's step_period to the same): battery_state is "
+                    "published once per period with the latest known reading of the period (an all-NaN message if "
+                    "none); 0: publish every battery message"),
+    "publish_during_cycle": (True, "publish battery_state during a recharge cycle too (false: pause it, for a consumer "
+                             "that counts steps by messages)"),
     "signing_key_file": ("", "MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing"),
     "signing_link_id": (1, "MAVLink 2 signing link id"),
     "return_method": ("rtl", "how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE return_mode)"),
@@ -128,6 +129,10 @@ class MavlinkBridge(Node):
             f"bridging {p['connection']}: return {p['return_method']}, charge {p['charge_method']}, resume {p['resume']}, "
             f"step period {p['step_period']} s, signing {'on' if key else 'off'}"
         )
+
+    def destroy_node(self) -> None:
+        self.link.close()
+        super().destroy_node()
 
     def _declare(self, name: str, default: Any, text: str) -> Any:
         return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
@@ -318,23 +323,8 @@ class MavlinkBridge(Node):
         self.pub_diag.publish(array)
 
 
-def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = MavlinkBridge()
-    except (ValueError, TypeError) as exc:
-        print(f"mavlink_bridge: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.link.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def main(argv: list[str] | None = None) -> int:
+    return run_node(MavlinkBridge, "mavlink_bridge", argv)
 
 
 if __name__ == "__main__":
