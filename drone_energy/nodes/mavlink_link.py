@@ -42,8 +42,6 @@ LOST = "LOST"
 class LinkCounters:
     messages: int = 0
     bad_data: int = 0
-    bad_signature: int = 0
-    unsigned: int = 0
     errors: int = 0  # exceptions from pymavlink or the socket, caught
     connects: int = 0
     connect_failures: int = 0
