@@ -7,6 +7,7 @@ step's prior is then mean + a_t - Dbar with variance var + sigma_D^2.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,17 @@ def gain(prior_var: np.ndarray | float, sd_observation: float) -> np.ndarray:
     return prior_var / (prior_var + sd_observation**2)
 
 
+def _updated(mean, var, reading, r):
+    """The measurement update's formulas, on floats or arrays: k = P/(P + r), posterior mean and variance."""
+    k = var / (var + r)
+    return mean + k * (reading - mean), var * r / (var + r)
+
+
+def _predicted(p: ModelParams, mean, var, action):
+    """The time update's formulas, on floats or arrays: mean + a - Dbar, var + sigma_D^2."""
+    return mean + action - p.mean_consumption, var + p.sd_consumption**2
+
+
 def correct(mean: np.ndarray, var: np.ndarray, reading: np.ndarray, sd_observation: float) -> Belief:
     """Measurement update of N(mean, var) with reading y = x + eta.
 
@@ -39,11 +51,9 @@ def correct(mean: np.ndarray, var: np.ndarray, reading: np.ndarray, sd_observati
     mean = np.asarray(mean, dtype=float)
     var = np.asarray(var, dtype=float)
     reading = np.asarray(reading, dtype=float)
-    k = gain(var, sd_observation)
     seen = np.isfinite(reading)
-    new_mean = np.where(seen, mean + k * (np.where(seen, reading, 0.0) - mean), mean)
-    new_var = np.where(seen, var * sd_observation**2 / (var + sd_observation**2), var)
-    return Belief(new_mean, new_var)
+    new_mean, new_var = _updated(mean, var, np.where(seen, reading, 0.0), sd_observation**2)
+    return Belief(np.where(seen, new_mean, mean), np.where(seen, new_var, var))
 
 
 def prior(p: ModelParams, shape: tuple[int, ...] = ()) -> Belief:
@@ -53,7 +63,7 @@ def prior(p: ModelParams, shape: tuple[int, ...] = ()) -> Belief:
 
 def predict(p: ModelParams, b: Belief, action: np.ndarray) -> Belief:
     """Time update after action a: mean + a - Dbar, var + sigma_D^2."""
-    return Belief(b.mean + np.asarray(action, dtype=float) - p.mean_consumption, b.var + p.sd_consumption**2)
+    return Belief(*_predicted(p, b.mean, b.var, np.asarray(action, dtype=float)))
 
 
 def initial(p: ModelParams, reading: np.ndarray) -> Belief:
@@ -67,6 +77,28 @@ def step(p: ModelParams, b: Belief, action: np.ndarray, reading: np.ndarray) -> 
     """Belief at t >= 1 from the belief at t-1, the action a_{t-1} and y_t (NaN: missed)."""
     pr = predict(p, b, action)
     return correct(pr.mean, pr.var, reading, p.sd_observation)
+
+
+# One drone, plain floats: the same formulas without numpy's per-call overhead
+# (the belief node's per-reading path); bit-identical to the array versions.
+
+
+def correct_one(mean: float, var: float, reading: float, sd_observation: float) -> tuple[float, float]:
+    """`correct` for one drone: (mean, var) after reading (NaN or inf: predict-only)."""
+    if not math.isfinite(reading):
+        return mean, var
+    return _updated(mean, var, reading, sd_observation**2)
+
+
+def initial_one(p: ModelParams, reading: float) -> tuple[float, float]:
+    """`initial` for one drone."""
+    return correct_one(float(p.initial_mean), float(p.initial_sd**2), reading, p.sd_observation)
+
+
+def step_one(p: ModelParams, mean: float, var: float, action: float, reading: float) -> tuple[float, float]:
+    """`step` for one drone: from (mean, var) at t-1, a_{t-1} and y_t."""
+    mean, var = _predicted(p, mean, var, action)
+    return correct_one(mean, var, reading, p.sd_observation)
 
 
 def nominal_variances(p: ModelParams, steps: int | None = None) -> np.ndarray:

@@ -202,6 +202,13 @@ def clip_action(mean: np.ndarray, a: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(a, nan=0.0), 0.0, upper)
 
 
+def clip_one(mean: float, a: float) -> float:
+    """`clip_action` for one drone's floats (the onboard per-reading path)."""
+    if math.isnan(a):
+        return 0.0
+    return min(max(a, 0.0), max(0.0, FULL - mean))
+
+
 def discount_weights(p: ModelParams, steps: int | None = None) -> np.ndarray:
     """alpha^t for t = 0 .. steps-1."""
     n = p.horizon if steps is None else steps

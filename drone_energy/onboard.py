@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drone_energy import belief
-from drone_energy.model import ModelParams, clip_action
+from drone_energy.model import FULL, ModelParams, clip_action, clip_one
 from drone_energy.policies import Policy
 
 
@@ -38,49 +38,68 @@ class Decision:
 
 
 class DroneController:
-    """One drone's Kalman belief and policy, one call per step."""
+    """One drone's Kalman belief and policy, one call per step.
 
-    def __init__(self, params: ModelParams, policy: Policy, silence_steps: int = 5) -> None:
+    The per-step arithmetic is the core's, on plain floats (`belief.step_one`,
+    the policy's `act_one` when it has one): the same operations as the
+    vectorized evaluator, without numpy's per-call overhead.
+    """
+
+    def __init__(self, params: ModelParams, policy: Policy, silence_steps: int = 5, keep: bool = True) -> None:
+        """`keep`: record every Decision in `decisions` (a long-running node passes False)."""
         if silence_steps < 1:
             raise ValueError(f"silence_steps must be >= 1, got {silence_steps}")
         self.params = params
         self.policy = policy
         self.silence_steps = silence_steps
+        self.keep = keep
+        self._act_one = getattr(policy, "act_one", None)
         self.reset()
 
     def reset(self) -> None:
         """Start a new mission: the next call is step 0."""
         self.step = 0
-        self.belief: belief.Belief | None = None
+        self._mean: float | None = None
+        self._var = 0.0
         self.last_charge = 0.0
         self.missed_in_a_row = 0
         self.decisions: list[Decision] = []
 
+    @property
+    def belief(self) -> belief.Belief | None:
+        """The belief after the last step (None before the first)."""
+        if self._mean is None:
+            return None
+        return belief.Belief(np.array(self._mean), np.array(self._var))
+
     def decide(self, reading: float | None) -> Decision:
         """Take step `self.step` with this reading (None or NaN: missed) and advance."""
-        y = float("nan") if reading is None else float(reading)
+        y = math.nan if reading is None else float(reading)
         accepted = math.isfinite(y)
-        arr = np.array(y)
-        if self.belief is None:
-            b = belief.initial(self.params, arr)
+        if self._mean is None:
+            mean, var = belief.initial_one(self.params, y)
         else:
-            b = belief.step(self.params, self.belief, np.array(self.last_charge), arr)
+            mean, var = belief.step_one(self.params, self._mean, self._var, self.last_charge, y)
         self.missed_in_a_row = 0 if accepted else self.missed_in_a_row + 1
         failsafe = self.missed_in_a_row >= self.silence_steps
         if failsafe:
-            charge = float(clip_action(b.mean, 100.0 - b.mean))
+            charge = clip_one(mean, FULL - mean)
+        elif self._act_one is not None:
+            charge = clip_one(mean, float(self._act_one(self.step, mean, var, y)))
         else:
-            charge = float(clip_action(b.mean, self.policy.act(self.step, b.mean, b.var, arr)))
-        d = Decision(self.step, y, accepted, float(b.mean), float(b.var), charge, self.missed_in_a_row, failsafe)
-        self.belief = b
+            m = np.array(mean)
+            charge = float(clip_action(m, self.policy.act(self.step, m, np.array(var), np.array(y))))
+        d = Decision(self.step, y, accepted, mean, var, charge, self.missed_in_a_row, failsafe)
+        self._mean, self._var = mean, var
         self.last_charge = charge
         self.step += 1
-        self.decisions.append(d)
+        if self.keep:
+            self.decisions.append(d)
         return d
 
     def restore(self, step: int, mean: float, var: float, last_charge: float) -> None:
         """Resume from a known belief after step-1 (e.g. a restarted node)."""
         self.step = step
-        self.belief = belief.Belief(np.array(mean, dtype=float), np.array(var, dtype=float))
+        self._mean, self._var = float(mean), float(var)
         self.last_charge = float(last_charge)
         self.missed_in_a_row = 0

@@ -11,13 +11,14 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
 from drone_energy.errors import PolicyFileError
-from drone_energy.model import FULL, ModelParams, clip_action
+from drone_energy.model import FULL, ModelParams, clip_action, clip_one
 from drone_energy.solver import Solution
 
 TABLE_FORMAT = "drone_energy/sS-table"
@@ -30,6 +31,11 @@ class Policy(Protocol):
     def act(self, t: np.ndarray | int, mean: np.ndarray, var: np.ndarray, reading: np.ndarray) -> np.ndarray:
         """Charge amount (% points) for each drone at step t."""
         ...
+
+
+# A policy may also offer `act_one(t, mean, var, reading) -> float` for one
+# drone's plain floats, equal bit for bit to `act` on 0-d arrays; the onboard
+# controller uses it when present (numpy's per-call overhead dominates there).
 
 
 @dataclass
@@ -65,15 +71,34 @@ class TablePolicy:
         if J == 1:
             col = np.zeros(var.shape, dtype=int)
         else:
-            # Tolerance: float noise in the filter must not push a nominal belief up a column.
-            above = var[..., None] > self.var_levels[t] * (1 + 1e-9) + 1e-12
+            above = var[..., None] > self._cuts[t]
             col = np.minimum(above.sum(axis=-1), J - 1)
         return self.s[t, col], self.S[t, col]
+
+    @cached_property
+    def _cuts(self) -> np.ndarray:
+        # Column j applies above var_levels[:, j-1], with a tolerance: float noise in
+        # the filter must not push a nominal belief up a column.
+        return self.var_levels * (1 + 1e-9) + 1e-12
+
+    @cached_property
+    def _rows(self) -> list[tuple[list[float], list[float], list[float]]]:
+        return [(c, s, S) for c, s, S in zip(self._cuts.tolist(), self.s.tolist(), self.S.tolist(), strict=True)]
+
+    def thresholds_one(self, t: int, var: float) -> tuple[float, float]:
+        """`thresholds` for one drone's floats."""
+        cuts, s, S = self._rows[min(max(int(t), 0), len(self._rows) - 1)]
+        col = min(sum(var > c for c in cuts), len(cuts) - 1) if len(cuts) > 1 else 0
+        return s[col], S[col]
 
     def act(self, t, mean, var, reading=None) -> np.ndarray:
         mean = np.asarray(mean, dtype=float)
         s, S = self.thresholds(t, np.broadcast_to(np.asarray(var, dtype=float), mean.shape))
         return clip_action(mean, np.where(mean < s, S - mean, 0.0))
+
+    def act_one(self, t: int, mean: float, var: float, reading: float = math.nan) -> float:
+        s, S = self.thresholds_one(t, var)
+        return clip_one(mean, S - mean if mean < s else 0.0)
 
     # ------------------------------------------------------------------ files
 
@@ -165,6 +190,9 @@ class StaticPolicy:
         mean = np.asarray(mean, dtype=float)
         return clip_action(mean, np.where(mean < self.low, self.high - mean, 0.0))
 
+    def act_one(self, t: int, mean: float, var: float, reading: float = math.nan) -> float:
+        return clip_one(mean, self.high - mean if mean < self.low else 0.0)
+
 
 @dataclass
 class FailsafePolicy:
@@ -190,6 +218,10 @@ class FailsafePolicy:
         reading = np.asarray(reading, dtype=float)
         low = np.where(np.isfinite(reading), reading, np.inf) < self.threshold
         return clip_action(mean, np.where(low, FULL - mean, 0.0))
+
+    def act_one(self, t: int, mean: float, var: float, reading: float = math.nan) -> float:
+        low = math.isfinite(reading) and reading < self.threshold
+        return clip_one(mean, FULL - mean if low else 0.0)
 
 
 # ---------------------------------------------------------------- policy specs

@@ -12,21 +12,25 @@ fields at the end, never reorder.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe")
 TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")
 
 
-def _pack(fields: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label="|".join(fields), size=len(fields), stride=len(fields))]
-    msg.data = [float(v) for v in values]
-    return msg
+@functools.cache
+def _layout(fields: tuple[str, ...]) -> MultiArrayLayout:
+    # One shared, never-mutated layout per field list: building it per message costs microseconds.
+    return MultiArrayLayout(dim=[MultiArrayDimension(label="|".join(fields), size=len(fields), stride=len(fields))])
+
+
+def _pack(fields: tuple[str, ...], values: Sequence[float]) -> Float64MultiArray:
+    return Float64MultiArray(layout=_layout(fields), data=[float(v) for v in values])
 
 
 def _unpack(fields: Sequence[str], msg: Float64MultiArray) -> dict[str, float]:

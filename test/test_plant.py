@@ -8,7 +8,8 @@ import pytest
 from drone_energy.evaluate import Plant, draw, simulate
 from drone_energy.model import ModelParams, next_level, step_cost
 from drone_energy.onboard import DroneController
-from drone_energy.policies import StaticPolicy
+from drone_energy.policies import FailsafePolicy, StaticPolicy, TablePolicy
+from drone_energy.solver import solve_exact
 
 
 def test_plant_steps_the_core_dynamics_and_costs():
@@ -31,10 +32,17 @@ def test_plant_steps_the_core_dynamics_and_costs():
         plant.apply(np.zeros(2))
 
 
-def test_simulate_equals_per_drone_controllers_through_a_channel():
-    """The offline evaluator and DroneController agree bit for bit, also on a lossy channel."""
+@pytest.fixture(scope="module")
+def dp_table():
     p = ModelParams()
-    policy = StaticPolicy(30.0, 80.0)
+    return TablePolicy.from_solution(solve_exact(p, dx=0.1))
+
+
+@pytest.mark.parametrize("kind", ["dp", "static", "failsafe"])
+def test_simulate_equals_per_drone_controllers_through_a_channel(kind, dp_table):
+    """The offline evaluator and DroneController (float fast path) agree bit for bit, also on a lossy channel."""
+    p = ModelParams()
+    policy = {"dp": dp_table, "static": StaticPolicy(30.0, 80.0), "failsafe": FailsafePolicy(30.0)}[kind]
     d = draw(p, 3, seed=9)
 
     def channel(y):  # drop every 4th step's reading of drone 1, round the rest to 0.1 %
@@ -56,3 +64,16 @@ def test_simulate_equals_per_drone_controllers_through_a_channel():
         assert a.tolist() == traj.action[:, t].tolist()
         plant.apply(a)
     assert plant.discounted.tolist() == costs.tolist()
+
+
+def test_act_one_equals_act_on_zero_d_arrays(dp_table):
+    rng = np.random.default_rng(4)
+    levels = dp_table.var_levels
+    for policy in (dp_table, StaticPolicy(25.0, 75.0), FailsafePolicy(30.0)):
+        for _ in range(2000):
+            t = int(rng.integers(-2, 60))
+            mean = float(rng.uniform(-5, 105))
+            var = float(levels[min(max(t, 0), 49), int(rng.integers(0, levels.shape[1]))] * rng.choice([1.0, 1.0 + 1e-12, 1.3]))
+            y = float(rng.choice([np.nan, rng.uniform(0, 100)]))
+            want = float(policy.act(t, np.array(mean), np.array(var), np.array(y)))
+            assert policy.act_one(t, mean, var, y) == want, (policy.name, t, mean, var, y)

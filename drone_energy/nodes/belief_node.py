@@ -64,7 +64,7 @@ class BeliefNode(Node):
         get = self._param
         params, solver_options = load_file(get("config"))
         self.policy = policy_from_spec(get("policy"), params, solver_options)
-        self.controller = DroneController(params, self.policy, silence_steps=int(get("silence_steps")))
+        self.controller = DroneController(params, self.policy, silence_steps=int(get("silence_steps")), keep=False)
         self.ocv = OcvCurve(int(get("ocv_cells")), tuple(get("ocv_percent")), tuple(get("ocv_cell_voltage")),
                             float(get("ocv_margin")))
         period = float(get("step_period"))
@@ -111,27 +111,32 @@ class BeliefNode(Node):
     # ------------------------------------------------------------ callbacks
 
     def on_battery(self, msg: BatteryState) -> None:
-        now = self.get_clock().now().nanoseconds
+        for d in self.process(msg, self.get_clock().now().nanoseconds):
+            self.publish_decision(d)
+
+    def process(self, msg: BatteryState, now_ns: int) -> list[Decision]:
+        """The callback's computation: adapt, validate, step; the decisions to publish, in order."""
         self.received += 1
-        self.last_reading_ns = now
-        r = read_battery_state(msg, self.ocv, now, self.max_age_ns)
+        self.last_reading_ns = now_ns
+        r = read_battery_state(msg, self.ocv, now_ns, self.max_age_ns)
         step, why = self.steps.step_of(r.stamp_ns, self.controller.step)
         if step is None:
             self.rejected[why] += 1  # its step is past (or absurd): no step is taken
-            return
+            return []
+        out = []
         while self.controller.step < step:
             self.missed_steps += 1
-            self._take(None)
+            out.append(self.controller.decide(None))
         if r.reason is not None:
             self.rejected[r.reason] += 1
         else:
             self.accepted += 1
-        self._take(r.percent)
+        out.append(self.controller.decide(r.percent))
+        return out
 
-    def _take(self, percent: float | None) -> None:
-        d = self.controller.decide(percent)
+    def publish_decision(self, d: Decision) -> None:
         self.last = d
-        self.cmd_pub.publish(Float32(data=d.charge))
+        self.cmd_pub.publish(Float32(data=d.charge))  # the command first: it is what the bridge waits for
         self.belief_pub.publish(belief_msg(d))
 
     def on_watchdog(self) -> None:
@@ -143,7 +148,7 @@ class BeliefNode(Node):
             if deadline is None or now < deadline:
                 return
             self.missed_steps += 1
-            self._take(None)
+            self.publish_decision(self.controller.decide(None))
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         was = self.controller.step
