@@ -3,4 +3,5 @@
 #: Modules with `add_parser(subparsers)`, one per experiment.
 EXPERIMENT_MODULES = [
     "drone_energy.experiments.paper_comparison",
+    "drone_energy.experiments.table2",
 ]

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from drone_energy.commands.common import add_config_option, load
-from drone_energy.evaluate import compare, draw, evaluate
+from drone_energy.evaluate import Evaluation, compare, draw, evaluate
 from drone_energy.policies import FailsafePolicy, TablePolicy
 from drone_energy.solver import Solution, solve_discretized, solve_exact
 
@@ -54,11 +54,11 @@ def paper_threshold_policy(params) -> TablePolicy:
     return TablePolicy(s[:, None], S[:, None], np.zeros((params.horizon, 1)), params, name="paper thresholds")
 
 
-def run(args: argparse.Namespace) -> int:
-    params, options = load(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    draws = draw(params, args.episodes, args.seed)
+def solved_baselines(params, options, draws) -> tuple[Solution, Evaluation, list]:
+    """The exact DP and the paper's discretizations, evaluated on `draws` (shared with table2).
+
+    Returns (exact, its evaluation, [(name, solution, evaluation, paper row), ...]).
+    """
     exact = solve_exact(params, **options)
     exact_eval = evaluate(params, TablePolicy.from_solution(exact, "exact DP"), draws=draws)
     rows = []
@@ -66,6 +66,15 @@ def run(args: argparse.Namespace) -> int:
         sol = solve_discretized(params, cell)
         ev = evaluate(params, TablePolicy.from_solution(sol, f"discretized D={cell:g}"), draws=draws)
         rows.append((f"Discretization D={cell:g}", sol, ev, PAPER_ROWS.get(cell)))
+    return exact, exact_eval, rows
+
+
+def run(args: argparse.Namespace) -> int:
+    params, options = load(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    draws = draw(params, args.episodes, args.seed)
+    exact, exact_eval, rows = solved_baselines(params, options, draws)
     rows.append((f"Exact DP dx={options.get('dx', 0.05):g} (ours)", exact, exact_eval, None))
     paper_policy = paper_threshold_policy(params)
     rows.append(("Paper's (s_t,S_t) in the stated model", paper_policy, evaluate(params, paper_policy, draws=draws), None))

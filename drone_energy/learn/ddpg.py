@@ -91,13 +91,13 @@ PRESETS = {
         eps_start=0.2,
         eps_end=0.02,
         eps_decay=10.0,
-        episodes=3_000,
+        episodes=8_000,
         num_envs=64,
         updates_per_step=2,
         policy_frequency=2,
         learning_starts=5_000,
         eval_every=256,
-        eval_episodes=1000,
+        eval_episodes=4000,
     ),
 }
 

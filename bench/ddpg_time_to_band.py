@@ -1,0 +1,172 @@
+"""Wall time for DDPG to reach within 1% of the exact optimum, and actor decision time.
+
+For each observation mode and seed: train with a wall-clock budget; each time
+the trainer's best checkpoint changes, score it on 100,000 episodes (common
+random numbers, paired with the exact DP on the same draws); the first
+checkpoint whose gap is under 1% gives the time to band (training wall time
+at that checkpoint, periodic in-training evaluation included, the 100k-episode
+judging excluded). Then the numpy actor's decision time per call (one drone)
+and per batch of 50 drones, and optionally Stable-Baselines3 DDPG/TD3 on the
+gymnasium env for the same wall time.
+
+    nice -n 10 .venv/bin/python bench/ddpg_time_to_band.py [--modes mean_time,mean] [--seeds 0,1,2]
+        [--budget 120] [--episodes 100000] [--preset fast] [--sb3] [--out results/bench_ddpg.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+from drone_energy.actor_runtime import ActorPolicy, load_actor
+from drone_energy.evaluate import compare, draw, evaluate
+from drone_energy.learn.ddpg import make_actor, preset_with, train
+from drone_energy.model import ModelParams, share_dir
+from drone_energy.policies import TablePolicy
+from drone_energy.solver import solve_exact
+
+BAND = 0.01
+
+
+def judge(p, net, obs_mode, preset, draws, dp_eval):
+    ev = evaluate(p, ActorPolicy(make_actor(net, obs_mode, preset, p)), draws=draws)
+    pair = compare(ev, dp_eval)
+    return ev, pair.diff_mean / dp_eval.mean, pair.diff_stderr / dp_eval.mean
+
+
+def time_to_band(p, obs_mode, preset, seed, budget, draws, dp_eval) -> dict:
+    points = []
+    result = train(p, obs_mode, preset, seed=seed, time_budget=budget, on_eval=points.append, progress=False)
+    reached, last_net, final_gap = None, None, None
+    for pt in points:
+        if pt.network is last_net:
+            continue  # best checkpoint unchanged since the last point
+        last_net = pt.network
+        _, gap, gap_se = judge(p, pt.network, obs_mode, preset, draws, dp_eval)
+        final_gap = (gap, gap_se)
+        if gap < BAND:
+            reached = {"seconds": pt.wall_seconds, "episodes": pt.episodes, "gap_percent": 100 * gap}
+            break
+    if reached is None and result.actor.net is not last_net:
+        _, gap, gap_se = judge(p, result.actor.net, obs_mode, preset, draws, dp_eval)
+        final_gap = (gap, gap_se)
+    return {"obs": obs_mode, "seed": seed, "budget_s": budget, "trained_s": round(result.train_seconds, 1),
+            "episodes": result.episodes, "reached": reached,
+            "gap_percent_at_stop": round(100 * final_gap[0], 3), "gap_se_percent": round(100 * final_gap[1], 3)}
+
+
+def decision_times(p: ModelParams, directory: Path) -> dict:
+    policy = ActorPolicy(load_actor(directory, expect=p))
+    one = (np.array(30.0), np.array(1.56), np.array(30.0))
+    batch = (np.linspace(10, 60, 50), np.full(50, 1.56), np.linspace(10, 60, 50))
+    out = {}
+    for name, (m, v, y) in (("per_call_us", one), ("per_batch50_us", batch)):
+        runs = timeit.repeat(lambda m=m, v=v, y=y: policy.act(7, m, v, y), number=2000, repeat=7)
+        out[name] = round(statistics.median(runs) / 2000 * 1e6, 2)
+    return out
+
+
+def sb3_gap(p, algo: str, obs_mode: str, seconds: float, seed: int, draws, dp_eval) -> dict:
+    """Stable-Baselines3 on DroneBattery-v0 for a wall-clock budget (optional dependency)."""
+    import stable_baselines3 as sb3
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from drone_energy.learn.env import DroneBatteryEnv
+
+    class Budget(BaseCallback):
+        def _on_step(self) -> bool:
+            return time.perf_counter() - self.start < seconds
+
+        def _on_training_start(self) -> None:
+            self.start = time.perf_counter()
+
+    torch.set_num_threads(1)
+    env = DroneBatteryEnv(obs_mode, "threshold", p)
+    noise = NormalActionNoise(np.zeros(2), 0.05 * np.ones(2))
+    model = getattr(sb3, algo)("MlpPolicy", env, action_noise=noise, seed=seed, verbose=0, gamma=p.discount,
+                               learning_starts=5000, policy_kwargs={"net_arch": [64, 64]})
+    start = time.perf_counter()
+    model.learn(total_timesteps=10**8, callback=Budget())
+    trained = time.perf_counter() - start
+
+    class Wrapped:
+        name = f"sb3-{algo}"
+
+        def act(self, t, mean, var, reading=None):
+            from drone_energy.actor_runtime import charge_from_output, observe
+
+            u, _ = model.predict(observe(obs_mode, p, t, mean, var).astype(np.float32), deterministic=True)
+            return charge_from_output("threshold", mean, u)
+
+    ev = evaluate(p, Wrapped(), draws=draws)
+    pair = compare(ev, dp_eval)
+    return {"algo": algo, "obs": obs_mode, "seconds": round(trained, 1), "steps": model.num_timesteps,
+            "gap_percent": round(100 * pair.diff_mean / dp_eval.mean, 3)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--modes", default="mean_time,mean")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--budget", type=float, default=120.0, help="training wall-clock budget per run, s")
+    ap.add_argument("--episodes", type=int, default=100_000, help="judging episodes")
+    ap.add_argument("--preset", default="fast")
+    ap.add_argument("--sb3", action="store_true", help="also Stable-Baselines3 DDPG and TD3 (if installed)")
+    ap.add_argument("--sb3-seconds", type=float, default=60.0)
+    ap.add_argument("--out", default="results/bench_ddpg.json")
+    args = ap.parse_args()
+    p = ModelParams()
+    draws = draw(p, args.episodes, seed=777)
+    dp_eval = evaluate(p, TablePolicy.from_solution(solve_exact(p), "exact DP"), draws=draws)
+    print(f"exact DP on {args.episodes} episodes: {dp_eval.mean:.3f} +/- {dp_eval.stderr:.3f}; band: < {100 * BAND:g}% gap")
+    preset = preset_with(args.preset)
+    runs = []
+    for mode in args.modes.split(","):
+        for seed in (int(s) for s in args.seeds.split(",")):
+            r = time_to_band(p, mode, preset, seed, args.budget, draws, dp_eval)
+            runs.append(r)
+            got = f"{r['reached']['seconds']:.1f} s ({r['reached']['episodes']} ep)" if r["reached"] else "not reached"
+            print(f"  {mode:<10} seed {seed}: band {got}; gap at stop {r['gap_percent_at_stop']:.2f}%", flush=True)
+    summary = {}
+    for mode in args.modes.split(","):
+        rs = [r for r in runs if r["obs"] == mode]
+        times = [r["reached"]["seconds"] if r["reached"] else float("inf") for r in rs]
+        summary[mode] = {"median_seconds_to_band": statistics.median(times), "reached": int(sum(np.isfinite(times))),
+                         "runs": len(rs), "paper_seconds": 1238.5 if mode == "mean" else None}
+        med = summary[mode]["median_seconds_to_band"]
+        print(f"{mode:<10} median time to band {med:.1f} s ({summary[mode]['reached']}/{len(rs)} runs reached it)"
+              + (f"; paper's DDPG belief means 1238.5 s, ratio {1238.5 / med:.0f}x" if np.isfinite(med) else ""))
+    shipped = share_dir() / "config" / "policies" / "ddpg-mean_time"
+    decision = decision_times(p, shipped) if shipped.is_dir() else {}
+    if decision:
+        print(f"numpy actor decision time: {decision['per_call_us']:.1f} us per call, "
+              f"{decision['per_batch50_us']:.1f} us per batch of 50 ({decision['per_batch50_us'] / 50:.2f} us per drone)")
+    sb3 = []
+    if args.sb3:
+        try:
+            import stable_baselines3  # noqa: F401
+        except ImportError:
+            print("stable-baselines3 not installed: skipped", file=sys.stderr)
+        else:
+            for algo in ("DDPG", "TD3"):
+                sb3.append(sb3_gap(p, algo, "mean_time", args.sb3_seconds, 0, draws, dp_eval))
+                r = sb3[-1]
+                print(f"  SB3 {algo} mean_time, {r['seconds']} s ({r['steps']} steps): gap {r['gap_percent']:.2f}%")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"runs": runs, "summary": summary, "decision": decision, "sb3": sb3,
+                                          "judging_episodes": args.episodes, "dp_cost": dp_eval.mean}, indent=1))
+    print(f"written {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
