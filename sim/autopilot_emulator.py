@@ -8,7 +8,8 @@ and behaves like an ArduCopter seen from a companion computer:
   (as ArduPilot SITL), from the core's battery dynamics
   (drone_energy.model.next_level: one model step of consumption
   D ~ N(mean_consumption, sd_consumption) per `step_period` s while airborne)
-  with gauge noise N(0, sd_observation) per message; the first `boot_unknown`
+  with gauge noise N(0, sd_observation) per message, cell voltages on
+  msg_adapters.battery.OcvCurve; the first `boot_unknown`
   battery messages are those of a booting autopilot (0 V, -1 %);
 * COMMAND_LONG with COMMAND_ACK: NAV_RETURN_TO_LAUNCH, NAV_LAND,
   NAV_TAKEOFF, DO_SET_MODE, COMPONENT_ARM_DISARM, SET_MESSAGE_INTERVAL,
@@ -42,6 +43,7 @@ import numpy as np
 
 from drone_energy.model import FULL, ModelParams, load_params, next_level
 from msg_adapters import mavlink as mav
+from msg_adapters.battery import OcvCurve
 from msg_adapters.mavlink_wire import load_signing_key, mavlink2, setup_signing, signing_counts
 
 MODES = mav.ARDUCOPTER_MODES
@@ -106,6 +108,7 @@ class Emulator:
         if level is None:
             level = float(np.clip(self.rng.normal(p.initial_mean, p.initial_sd), 0.0, FULL))
         self.lock = threading.RLock()
+        self.ocv = OcvCurve(cells=config.cells)
         self.level = float(level)
         self.armed = config.start_flying
         self.airborne = config.start_flying
@@ -570,8 +573,8 @@ class Emulator:
         )
 
     def _cell_mv(self, percent: float) -> float:
-        # A plain linear open-circuit curve, 3.3 V empty to 4.2 V full: the emulator's own.
-        return 3300.0 + 9.0 * percent
+        # The open-circuit curve the belief node's voltage fallback reads back.
+        return float(self.ocv.to_voltage(percent)) / self.ocv.cells * 1000.0
 
     def _current_ca(self) -> int:
         return int(self.cfg.flying_current * 100) if self.airborne else 0

@@ -17,6 +17,7 @@ import pytest
 from mavlink_harness import BIN, Probe, bridge_args, free_port
 
 from msg_adapters import mavlink as mav
+from msg_adapters.battery import OcvCurve
 from sim.autopilot_emulator import Emulator, EmulatorConfig
 
 SHORT = dict(rtl_duration=0.6, land_duration=0.4, takeoff_duration=0.3, heartbeat_period=0.2)
@@ -66,7 +67,8 @@ def test_telemetry_over_tcp(procs, probe, emulators, wait_until):
     for m in good:
         pct = m.percentage * 100
         assert abs(pct - 70.0) < 10 and pct == pytest.approx(round(pct), abs=1e-4)  # whole percent on the wire
-        assert m.voltage == pytest.approx(4 * (3.3 + 0.009 * pct), abs=0.021)  # same reading, before rounding
+        # the voltage is the same noisy reading before rounding, on the OCV curve (mV per cell)
+        assert float(OcvCurve().to_voltage(pct + 0.5)) + 0.003 >= m.voltage >= float(OcvCurve().to_voltage(pct - 0.5)) - 0.003
         assert list(m.cell_voltage) == pytest.approx([m.voltage / 4] * 4, abs=0.001)
         assert m.current == pytest.approx(-15.0) and m.temperature == pytest.approx(30.0)
         assert m.power_supply_status == 2 and m.power_supply_health == 1 and m.present

@@ -57,8 +57,8 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "capacity_ah": (float("nan"), "pack capacity in Ah, for BatteryState.charge; NaN: unknown"),
     "frame_id": ("", "BatteryState header.frame_id"),
     "step_period": (1.0, "s of wall time per model step (set the belief_node's step_period to the same): battery_state is "
-                    "published once per period with the latest known reading of the period (an all-NaN message if "
-                    "none); 0: publish every battery message"),
+                    "published once per period, from the first battery message on, with the latest known reading of "
+                    "the period (an all-NaN message if none); 0: publish every battery message"),
     "publish_during_cycle": (True, "publish battery_state during a recharge cycle too (false: pause it, for a consumer "
                              "that counts steps by messages)"),
     "signing_key_file": ("", "MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing"),
@@ -225,6 +225,8 @@ class MavlinkBridge(Node):
         return self.p["publish_during_cycle"] or not self.cycle.busy
 
     def _on_step(self) -> None:
+        if self.last_telemetry == -math.inf:
+            return  # steps begin with the autopilot's first battery message
         reading, self.period_reading = self.period_reading, None
         if self._publishing():
             self._publish_battery(reading)
