@@ -5,6 +5,7 @@ from __future__ import annotations
 import socket
 import sys
 import threading
+import time
 import uuid
 from pathlib import Path
 
@@ -111,6 +112,22 @@ class Probe:
 
     def send(self, add: float) -> None:
         self.cmd.publish(Float32(data=float(add)))
+
+    def command_until(self, add: float, cond, timeout: float = 15.0, every: float = 0.3) -> None:
+        """Publish recharge_cmd every `every` s until cond() holds, as the belief node does each step.
+
+        A single message can be lost while discovery is still matching the bridge's subscription;
+        repeats are what the bridge must ignore anyway while its cycle runs.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.send(add)
+            until = time.monotonic() + every
+            while time.monotonic() < until:
+                if cond():
+                    return
+                threading.Event().wait(0.02)
+        raise TimeoutError(f"recharge_cmd {add} had no effect within {timeout:.0f} s")
 
     def close(self) -> None:
         self.node.destroy_node()

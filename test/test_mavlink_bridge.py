@@ -91,7 +91,7 @@ def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
     level = emu.snapshot()["level"]
-    probe.send(40.0)
+    probe.command_until(40.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
     for _ in range(5):
         probe.send(25.0)  # a cycle in progress is never restarted
@@ -118,10 +118,11 @@ def test_denied_return_is_reported_not_retried(procs, probe, emulators, wait_unt
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
     wait_until(lambda: probe.diag().get("link_state") == "UP", timeout=20, what="link up")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.send(30.0)
-    d = wait_until(lambda: probe.diag().get("cycles_failed") == "1" and probe.diag(), timeout=10, what="failure")
+    probe.command_until(30.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH), every=1.0)
+    d = wait_until(lambda: int(probe.diag().get("cycles_failed", 0)) >= 1 and probe.diag(), timeout=10, what="failure")
     assert "NAV_RETURN_TO_LAUNCH DENIED" in d["last_outcome"] and d["_level"] == "2"
-    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == 1
+    # one RTL per cycle: a DENIED command is not retried
+    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == int(d["cycles_started"]) == int(d["cycles_failed"])
     assert emu.snapshot()["battery_resets"] == []
 
 
@@ -131,7 +132,7 @@ def test_link_loss_and_recovery_without_duplicate_cycles(procs, probe, emulators
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.send(50.0)
+    probe.command_until(50.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
     emu.drop_link(3.0)  # 2x the bridge's link timeout; the vehicle lands meanwhile
     wait_until(lambda: probe.ever(lambda d: d["link_state"] != "UP" and d["_level"] == "2"), what="loss reported")
@@ -173,7 +174,7 @@ def test_garbage_and_malformed_do_not_crash_or_stall(procs, probe, emulators, wa
     d = wait_until(lambda: int(probe.diag().get("bad_data", 0)) > 15 and probe.diag(), what="bad data counted")
     assert d["link_losses"] == "0" and d["callback_errors"] == "0" and d["link_state"] == "UP"
     # and the bridge still does its job
-    probe.send(30.0)
+    probe.command_until(30.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: probe.states[-1] == "IDLE" and "CHARGING" in probe.states, timeout=20, what="cycle")
     assert len(emu.snapshot()["battery_resets"]) == 1 and alive(bridge)
 
@@ -194,7 +195,7 @@ def test_signing_both_sides(procs, probe, emulators, keys, wait_until):
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}", signing_key_file=str(keys[0])))
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="signed telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.send(20.0)
+    probe.command_until(20.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: len(emu.snapshot()["battery_resets"]) == 1, timeout=20, what="signed commands executed")
     snap = emu.snapshot()
     assert snap["unsigned_rejected"] == 0 and snap["bad_signature"] == 0
@@ -208,7 +209,7 @@ def test_signing_on_the_autopilot_rejects_unsigned_commands(procs, probe, emulat
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))  # no key
     wait_until(lambda: probe.diag().get("link_state") == "UP", timeout=20, what="link up")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.send(20.0)
+    probe.command_until(20.0, lambda: "RETURNING" in probe.states)
     d = wait_until(lambda: probe.diag().get("cycles_failed") == "1" and probe.diag(), timeout=15, what="failure")
     assert "no ACK after 3 attempts" in d["last_outcome"]
     snap = emu.snapshot()

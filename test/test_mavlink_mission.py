@@ -15,13 +15,10 @@ import math
 import threading
 import time
 
-import pytest
 from mavlink_harness import Probe, bridge_args
 from ros_probe import exe
 from std_msgs.msg import Float32, Float64MultiArray
 
-from drone_energy.commands.common import load_file
-from drone_energy.policies import policy_from_spec
 from msg_adapters import mavlink as mav
 from msg_adapters.runtime import parse_belief
 from sim.autopilot_emulator import Emulator, EmulatorConfig
@@ -30,15 +27,7 @@ PERIOD = 0.5  # s per model step, for the emulator, the bridge and the belief no
 STEPS = 36
 
 
-@pytest.fixture(scope="module")
-def table(tmp_path_factory):
-    params, options = load_file(None)
-    path = tmp_path_factory.mktemp("policy") / "dp.json"
-    policy_from_spec("dp", params, options).save(path)
-    return path
-
-
-def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wait_until, table):
+def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wait_until, dp_table):
     from mavlink_harness import free_port
 
     ns = "/drone_mission"
@@ -61,7 +50,7 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
     emu = Emulator(EmulatorConfig(tcp_port=port, seed=21, initial_level=50.0, step_period=PERIOD, rtl_duration=0.3,
                                   land_duration=0.3, takeoff_duration=0.3, heartbeat_period=0.2)).start()
     try:
-        belief_node = procs.start([exe("belief_node"), "--ros-args", "-r", f"__ns:={ns}", "-p", f"policy:={table}",
+        belief_node = procs.start([exe("belief_node"), "--ros-args", "-r", f"__ns:={ns}", "-p", f"policy:={dp_table}",
                      "-p", f"step_period:={PERIOD}", "-p", "battery_qos:=default"])
         wait_until(lambda: probe.node.count_subscribers(f"{ns}/battery_state") > 0, timeout=20, what="belief_node")
         procs.start(bridge_args(ns, f"tcp:127.0.0.1:{port}", step_period=PERIOD, resume="takeoff",

@@ -41,12 +41,9 @@ def probe(wait_until):
         p.close()
 
 
-@pytest.fixture(scope="module")
-def table(tmp_path_factory):
-    params, options = load_file(None)
-    path = tmp_path_factory.mktemp("policy") / "dp.json"
-    policy_from_spec("dp", params, options).save(path)
-    return path
+@pytest.fixture
+def table(dp_table):
+    return dp_table
 
 
 def diag_values(msg: DiagnosticArray) -> tuple[bytes, dict[str, str]]:
