@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "drone_energy.commands.evaluate",
     "drone_energy.commands.experiment",
     "drone_energy.commands.train",
+    "drone_energy.commands.figures",
 ]
 
 
