@@ -124,7 +124,8 @@ def mission_trajectory(doc: dict, path: Path, drone: int = 0, dp: TablePolicy | 
     ax.axhline(params.x_safe, color="gray", ls=":", label="x_safe")
     if dp is not None:
         s, _ = dp.thresholds(steps, np.asarray(d["var"], dtype=float))
-        ax.step(steps, np.where(np.isfinite(s), s, np.nan), where="mid", color="r", ls="--", lw=1, label="threshold s_t (exact DP)")
+        ax.step(steps, np.where(np.isfinite(s), s, np.nan), where="mid", color="r", ls="--", lw=1,
+                label="threshold s_t (exact DP)")
     events = np.flatnonzero(charge > 0)
     for i, t in enumerate(events):
         ax.annotate("", (t, mean[t] + charge[t]), (t, mean[t]),
