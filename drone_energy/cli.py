@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "drone_energy.commands.experiment",
     "drone_energy.commands.train",
     "drone_energy.commands.figures",
+    "drone_energy.commands.swarm",
 ]
 
 

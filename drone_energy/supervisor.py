@@ -92,6 +92,8 @@ class Child:
     log_path: Path
     started: float
     stats: ProcStats | None = None  # last sample while alive
+    peak_rss_mib: float = 0.0
+    peak_pss_mib: float = 0.0
     killed: bool = False  # needed SIGKILL
 
     @property
@@ -241,6 +243,8 @@ class Supervisor:
             st = proc_stats(c.pid)
             if st is not None:
                 c.stats = st
+                c.peak_rss_mib = max(c.peak_rss_mib, st.rss_mib)
+                c.peak_pss_mib = max(c.peak_pss_mib, st.pss_mib)
 
     def wait_until(self, cond: Callable[[], object], timeout: float, what: str, interval: float = 0.05,
                    watch: Iterable[Child] | None = None) -> object:

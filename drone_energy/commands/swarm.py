@@ -1,0 +1,80 @@
+"""`drone-energy swarm`: a simulated swarm mission over ROS 2, checked against the offline evaluator."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import UTC, datetime
+
+from drone_energy.errors import ConfigError
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("swarm", help="run sim_node + N belief_nodes + recorder_node as processes; check vs offline")
+    p.add_argument("--drones", type=int, default=10, help="number of drones (default 10)")
+    p.add_argument("--policy", default="dp", help="dp (solved once), a table file, static:LOW,HIGH, failsafe:PCT, actor:DIR")
+    p.add_argument("--config", metavar="F", help="YAML config with a model: section (default: embedded defaults)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws; drone i is episode i (default 0)")
+    p.add_argument("--steps", type=int, default=0, help="mission length in steps (default: the model horizon T)")
+    p.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
+    p.add_argument("--rate", type=float, default=10.0, help="free mode: steps per second (default 10)")
+    p.add_argument("--group", type=int, default=1, metavar="K",
+                   help="drones per belief process, on one shared executor (default 1: one process per drone)")
+    p.add_argument("--discovery", choices=("auto", "localhost", "server"), default="auto",
+                   help="auto: a Fast DDS discovery server above 30 participants, else localhost (default auto)")
+    rec = p.add_mutually_exclusive_group()
+    rec.add_argument("--record-dir", metavar="DIR", help="bag directory (default bags/swarm_<N>_<UTC time>)")
+    rec.add_argument("--no-record", action="store_true", help="run without the recorder_node")
+    p.add_argument("--baseline", metavar="P", help="also evaluate policy P offline on the same draws (e.g. failsafe:30)")
+    p.add_argument("--timeout", type=float, default=900.0, help="seconds for start-up plus mission (default 900)")
+    p.add_argument("--step-timeout", type=float, default=60.0,
+                   help="lockstep: seconds the sim waits for a drone's decision before reporting it (default 60)")
+    p.add_argument("--run-dir", metavar="DIR", help="logs, policy table, sim result, summary (default: a temp dir)")
+    p.add_argument("--kill-drone", action="append", default=[], metavar="I@STEP",
+                   help="fault injection: SIGKILL drone I's process after it decided STEP (repeatable)")
+    p.add_argument("--restart-drone", action="append", default=[], metavar="I@STEP",
+                   help="fault injection: SIGKILL drone I after STEP and restart it from its last belief")
+    p.add_argument("--kill-recorder-at", type=int, metavar="STEP", help="fault injection: SIGKILL the recorder after STEP")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _faults(args: argparse.Namespace):
+    from drone_energy.swarm import Fault
+
+    out = []
+    for spec, restart in [(s, False) for s in args.kill_drone] + [(s, True) for s in args.restart_drone]:
+        try:
+            drone, step = (int(v) for v in spec.split("@"))
+        except ValueError:
+            raise ConfigError(f"expected I@STEP, got {spec!r}") from None
+        out.append(Fault(drone, step, restart=restart))
+    if args.kill_recorder_at is not None:
+        out.append(Fault(0, args.kill_recorder_at, target="recorder"))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from drone_energy.supervisor import terminate_raises
+    from drone_energy.swarm import SwarmOptions, format_table, run_swarm
+
+    record = None
+    if not args.no_record:
+        record = args.record_dir or f"bags/swarm_{args.drones}_{datetime.now(UTC):%Y%m%d-%H%M%S}"
+    opts = SwarmOptions(
+        drones=args.drones, policy=args.policy, seed=args.seed, steps=args.steps, mode=args.mode, rate=args.rate,
+        group=args.group, discovery=args.discovery, record_dir=record, config=args.config, timeout=args.timeout,
+        step_timeout=args.step_timeout, run_dir=args.run_dir, baseline=args.baseline, faults=_faults(args),
+        progress=None if args.json else (lambda msg: print(f"swarm: {msg}", file=sys.stderr, flush=True)),
+    )
+    with terminate_raises():
+        result = run_swarm(opts)
+    s = result.summary
+    if args.json:
+        print(json.dumps(s))
+    else:
+        print(format_table(s))
+    if s.get("interrupted"):
+        return 130
+    return 0 if result.ok else 1

@@ -1,0 +1,91 @@
+"""belief_group: several drones' belief_nodes in one process, on one shared executor.
+
+    python -m drone_energy.nodes.belief_group --first 10 --count 10 --ros-args -p policy:=table.json ...
+
+hosts BeliefNode instances in namespaces /drone_10 .. /drone_19 (`--prefix`
+changes /drone_); the `--ros-args` parameters apply to every one of them. In
+one process the nodes share one DDS participant, so a 100-drone swarm grouped
+10 per process needs 10 participants instead of 100 (Fast DDS localhost
+discovery finds only about 32), and the memory of one Python + rclpy process
+is paid once.
+
+`--restore STEP,MEAN,VAR,CHARGE` (with `--count 1`) starts the node from a
+known belief instead of step 0: the belief after step STEP-1, i.e. the last
+`belief` message its predecessor published (step, mean, variance, charge), via
+`onboard.DroneController.restore`. The node then maps reading stamps to steps
+with the mission's start stamp (`-p mission_start:=...`), which the restarted
+node must be given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.utilities import remove_ros_args
+
+from drone_energy.errors import DroneEnergyError
+from drone_energy.nodes.belief_node import BeliefNode
+
+
+def parse(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="belief_group", description=__doc__.split("\n\n")[0])
+    p.add_argument("--first", type=int, default=0, help="index of the first drone")
+    p.add_argument("--count", type=int, default=1, help="number of drones hosted")
+    p.add_argument("--prefix", default="/drone_", help="namespace prefix (drone i lives in PREFIXi)")
+    p.add_argument("--restore", metavar="STEP,MEAN,VAR,CHARGE",
+                   help="resume one drone from its last published belief (see the module doc)")
+    args = p.parse_args(remove_ros_args(argv)[1:])
+    if args.count < 1 or args.first < 0:
+        p.error("--first must be >= 0 and --count >= 1")
+    if args.restore is not None:
+        if args.count != 1:
+            p.error("--restore hosts exactly one drone (--count 1)")
+        try:
+            step, mean, var, charge = (float(v) for v in args.restore.split(","))
+        except ValueError:
+            p.error(f"--restore: expected STEP,MEAN,VAR,CHARGE, got {args.restore!r}")
+        args.restore = (int(step), mean, var, charge)
+    return args
+
+
+def restore(node: BeliefNode, step: int, mean: float, var: float, charge: float) -> None:
+    """Continue from the belief after step-1; the next reading must be for `step`."""
+    if node.steps.start_ns is None:
+        raise DroneEnergyError("--restore needs the mission's start stamp: -p mission_start:=SECONDS")
+    node.controller.restore(step, mean, var, charge)
+    node.get_logger().info(f"restored at step {step}: belief mean {mean:.3f}, variance {var:.4f}, last charge {charge:g}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    args = parse(argv)
+    rclpy.init(args=argv)
+    nodes: list[BeliefNode] = []
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        for i in range(args.first, args.first + args.count):
+            node = BeliefNode(namespace=f"{args.prefix}{i}")
+            nodes.append(node)
+            executor.add_node(node)
+        if args.restore is not None:
+            restore(nodes[0], *args.restore)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (DroneEnergyError, ValueError) as exc:
+        print(f"belief_group: error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
