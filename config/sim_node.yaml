@@ -28,6 +28,8 @@
     wait_for_nodes: 60.0
     # call each drone's reset_mission service before step 0
     reset_nodes: true
+    # subscribers besides the belief_node (a recorder, a monitor) that every drone's battery_state and true_level must have matched before step 0
+    extra_subscribers: 0
     # write the mission result as JSON here (empty: print only)
     result_file: ''
     # cells in series of the simulated pack (voltage field)

@@ -220,6 +220,9 @@ class Supervisor:
             log.close()
         child = Child(name, list(argv), popen, log_path, time.monotonic())
         self.children.append(child)
+        # Who was started, for anyone checking afterwards that nothing outlived the run.
+        with open(self.log_dir / "children.tsv", "a") as f:
+            f.write(f"{popen.pid}\t{name}\n")
         return child
 
     def get(self, name: str) -> Child:

@@ -97,13 +97,14 @@ class Monitor:
 
     def __init__(self, n: int, announce: bool) -> None:
         import rclpy
-        from msg_adapters.runtime import parse_belief, parse_true_level
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, qos_profile_sensor_data
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import BatteryState
         from std_msgs.msg import Float64MultiArray
+
+        from msg_adapters.runtime import parse_belief, parse_true_level
 
         self._rclpy = rclpy
         self._parse_belief, self._parse_truth = parse_belief, parse_true_level
@@ -118,6 +119,8 @@ class Monitor:
         self.stamps: list[list[tuple[int, float]]] = [[] for _ in range(n)]  # (stamp ns, arrival)
         self.first_reading_at: float | None = None
         self.bad: list[str] = []
+        #: Called as on_decision(drone, step) from the executor thread (fault injection acts at once).
+        self.on_decision: Callable[[int, int], None] | None = None
         deep = QoSProfile(depth=1000)
         self.announcers = []
         for i in range(n):
@@ -149,6 +152,8 @@ class Monitor:
             return
         with self.lock:
             self.beliefs[i].setdefault(int(b["step"]), b)  # the sim applies the first decision of a step
+        if self.on_decision is not None:
+            self.on_decision(i, int(b["step"]))
 
     def _on_truth(self, i: int, msg) -> None:
         try:
@@ -325,7 +330,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
                        for i in range(first, first + count)}
         recorder = None
         if opts.record_dir:
-            recorder = _start_recorder(sup, opts.record_dir, child_env)
+            # The recorder finds its topics in the graph: a super client in discovery-server mode.
+            recorder = _start_recorder(sup, opts.record_dir, _env(domain, address, super_client=True))
         with _environ(_env(domain, address, super_client=True)):
             monitor = Monitor(opts.drones, announce=recorder is not None)
         rec = 1 if recorder else 0
@@ -336,10 +342,14 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
             f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
         watch = belief_children + ([recorder] if recorder else [])
         last: list[str] = []
+        told = [time.monotonic()]
 
         def graph_complete() -> bool:
             sup.sample()
             last[:] = monitor.missing_endpoints(want)
+            if last and time.monotonic() - told[0] > 10:
+                told[0] = time.monotonic()
+                say(f"graph: {len(last)} endpoints missing, e.g. {', '.join(last[:3])}")
             return not last
 
         try:
@@ -353,25 +363,20 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
         sim = _start_sim(sup, opts, steps, run_dir, child_env)
         say(f"graph complete after {summary['graph_seconds']:.1f} s; sim_node started")
         deadline = t0 + opts.timeout
-        pending = sorted(opts.faults, key=lambda f: f.step)
+        injector = _FaultInjector(opts.faults, drone_child, recorder, say)
+        monitor.on_decision = injector.on_decision
         restarts: list[dict] = []
         while sim.alive():
             if time.monotonic() > deadline:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
             sup.sample()
-            for f in list(pending):
-                if f.target == "recorder" and recorder is not None and monitor.decided(0, f.step):
-                    sup.kill(recorder)
-                    say(f"fault: recorder SIGKILLed after step {f.step}")
-                    pending.remove(f)
-                elif f.target == "drone" and monitor.decided(f.drone, f.step):
-                    sup.kill(drone_child[f.drone])
-                    say(f"fault: drone {f.drone}'s process SIGKILLed after step {f.step}")
-                    pending.remove(f)
-                    if f.restart:
-                        restarts.append(_restart(sup, monitor, f.drone, common, child_env, sim))
-                        say(f"drone {f.drone} restarted from its belief at step {restarts[-1]['restored_step']}")
+            for f in injector.take_restarts():
+                sup.kill(drone_child[f.drone])  # reaps it (it is dead already)
+                restarts.append(_restart(sup, monitor, f.drone, common, child_env, sim))
+                say(f"drone {f.drone} restarted from its belief at step {restarts[-1]['restored_step'] - 1}")
             time.sleep(0.05)
+        for c in injector.killed:
+            c.killed = True
         if monitor.first_reading_at is not None:
             summary["sim_ready_seconds"] = monitor.first_reading_at - sim_started
             summary["mission_seconds"] = time.monotonic() - monitor.first_reading_at
@@ -384,15 +389,17 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
             errors.append("sim_node wrote no result")
         if sim_result:
             # Every drone's last decision and true level arrive with the sim's last step; wait for them.
-            alive = [i for i in range(opts.drones) if drone_child[i].alive() or i in {r["drone"] for r in restarts}]
+            lost = {i for i, c in drone_child.items() if c in injector.killed} - {r["drone"] for r in restarts}
+            alive = [i for i in range(opts.drones) if i not in lost]
             with contextlib.suppress(TimeoutError):
                 sup.wait_until(lambda: all(len(monitor.truth[i]) >= steps for i in range(opts.drones))
                                and all(monitor.decided(i, steps - 1) for i in alive), 10.0, "the last messages")
         summary["restarts"] = restarts
         if recorder is not None and recorder.alive() and sim_result:
             summary["bag_wait_seconds"] = _wait_for_bag(sup, Path(opts.record_dir), opts.drones, steps, recorder)
+        summary["fault_killed"] = [c.name for c in injector.killed]
         for c in sup.children:
-            if c is not sim and not c.alive() and c.name not in _killed_names(opts) and c.popen.returncode != 0:
+            if c is not sim and not c.alive() and c not in injector.killed and c.popen.returncode != 0:
                 errors.append(f"{c.name} exited with code {c.popen.returncode} during the mission: {c.log_tail(5)}")
     except KeyboardInterrupt:
         interrupted = "interrupted (Ctrl-C)"
@@ -415,6 +422,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
     summary["teardown_sigkilled"] = stop.killed
     summary["shm_files_removed"] = len(stop.shm_removed)
     summary["processes"] = _process_stats(sup)
+    if opts.record_dir and Path(opts.record_dir).is_dir():
+        summary.update(_finish_bag(Path(opts.record_dir), opts.drones, errors))
     if interrupted:
         errors.append(interrupted)
         summary["interrupted"] = interrupted
@@ -460,11 +469,55 @@ def _wait_for_bag(sup: Supervisor, path: Path, drones: int, steps: int, recorder
     return time.monotonic() - start
 
 
-def _killed_names(opts: SwarmOptions) -> set[str]:
-    names = set()
-    for f in opts.faults:
-        names.add("recorder" if f.target == "recorder" else f"belief_{f.drone}")
-    return names
+def _finish_bag(path: Path, drones: int, errors: list[str]) -> dict[str, Any]:
+    """After teardown: a bag the recorder could not finish (SIGKILL) is recovered up to its last flushed chunk."""
+    from drone_energy import bag
+
+    out: dict[str, Any] = {}
+    try:
+        if bag.BagReader(path).incomplete:
+            out["bag_recovered"] = [str(p) for p in bag.recover(path)]
+        counts = bag_counts(path, drones)
+        out["bag_messages"] = {t: sum(v) for t, v in counts.items()}
+    except (bag.BagError, OSError) as exc:
+        errors.append(f"bag {path}: {exc}")
+    return out
+
+
+class _FaultInjector:
+    """SIGKILLs a drone's process (or the recorder) the moment its decision for a step arrives."""
+
+    def __init__(self, faults: list[Fault], drone_child: dict[int, Child], recorder: Child | None,
+                 say: Callable[[str], None]) -> None:
+        self.pending = list(faults)
+        self.drone_child = drone_child
+        self.recorder = recorder
+        self.say = say
+        self.lock = threading.Lock()
+        self.restarts: list[Fault] = []
+        self.killed: list[Child] = []
+
+    def on_decision(self, drone: int, step: int) -> None:
+        with self.lock:
+            for f in list(self.pending):
+                if step < f.step or (f.target == "drone" and drone != f.drone) or (f.target == "recorder" and drone != 0):
+                    continue
+                victim = self.recorder if f.target == "recorder" else self.drone_child[f.drone]
+                self.pending.remove(f)
+                if victim is None:
+                    continue
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(victim.pid, 9)
+                self.killed.append(victim)
+                self.say(f"fault: {victim.name} SIGKILLed after {'drone 0' if f.target == 'recorder' else 'it'} "
+                         f"decided step {step}")
+                if f.restart:
+                    self.restarts.append(f)
+
+    def take_restarts(self) -> list[Fault]:
+        with self.lock:
+            out, self.restarts = self.restarts, []
+        return out
 
 
 def _start_belief(sup: Supervisor, first: int, count: int, common: dict, env: dict, group: int) -> Child:
@@ -493,7 +546,9 @@ def _start_recorder(sup: Supervisor, out: str, env: dict) -> Child:
 def _start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, env: dict) -> Child:
     p = {"drones": opts.drones, "seed": opts.seed, "steps": steps, "mode": opts.mode, "config": opts.config or "''",
          "result_file": str(run_dir / "sim_result.json"), "step_timeout": opts.step_timeout,
-         "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX}
+         "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX,
+         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers.
+         "extra_subscribers": 1 + (1 if opts.record_dir else 0)}
     if opts.mode == "lockstep":
         p["start_stamp"] = START_STAMP
     else:
@@ -608,15 +663,17 @@ def _check(opts: SwarmOptions, params: ModelParams, policy, steps: int, monitor:
     bad = [r["drone"] for r in per_drone if not (r["decisions_match"] and r["replay_match"] and r["cost_match"])]
     if bad:
         errors.append(f"drones whose decisions or costs differ from the offline policy: {bad[:20]}")
-    total = float(sum(r["cost"] for r in per_drone))
-    offline_total = float(costs.sum())
+    # fsum: the totals of equal per-drone costs are equal, whatever the summation order.
+    total = math.fsum(r["cost"] for r in per_drone)
+    offline_total = math.fsum(float(c) for c in costs)
     out: dict[str, Any] = {
         "decisions_match": not bad, "mismatched_drones": bad, "total_cost": total, "offline_total_cost": offline_total,
         "mean_cost": total / n, "offline_mean_cost": offline_total / n,
         "stragglers": int(sum(r["stragglers"] for r in per_drone)), "per_drone": per_drone,
     }
     if base is not None:
-        out["baseline"] = {"policy": opts.baseline, "total_cost": float(base.sum()), "mean_cost": float(base.mean())}
+        out["baseline"] = {"policy": opts.baseline, "total_cost": math.fsum(float(c) for c in base),
+                           "mean_cost": math.fsum(float(c) for c in base) / n}
     from drone_energy.figures import mission_record
 
     record = mission_record(params, opts.policy, opts.seed, reading, mean, var, charge,

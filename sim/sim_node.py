@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -63,6 +64,8 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)"),
     ("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)"),
     ("reset_nodes", True, "call each drone's reset_mission service before step 0"),
+    ("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's battery_state "
+                             "and true_level must have matched before step 0"),
     ("result_file", "", "write the mission result as JSON here (empty: print only)"),
     ("ocv_cells", DEFAULT_CELLS, "cells in series of the simulated pack (voltage field)"),
     ("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%)"),
@@ -105,6 +108,7 @@ class SimNode(Node):
         ]
         self.reset_clients = [self.create_client(Trigger, f"{ns}/reset_mission") for ns in self.names]
         self.reset_nodes = bool(get("reset_nodes"))
+        self.extra_subscribers = int(get("extra_subscribers"))
 
         self.stragglers = np.zeros(self.n, dtype=np.int64)
         self.late = np.zeros(self.n, dtype=np.int64)
@@ -131,7 +135,9 @@ class SimNode(Node):
     def _not_ready(self) -> list[str]:
         out = []
         for i, ns in enumerate(self.names):
-            if (self.battery_pubs[i].get_subscription_count() < 1 or self.belief_subs[i].get_publisher_count() < 1
+            if (self.battery_pubs[i].get_subscription_count() < 1 + self.extra_subscribers
+                    or self.truth_pubs[i].get_subscription_count() < self.extra_subscribers
+                    or self.belief_subs[i].get_publisher_count() < 1
                     or (self.reset_nodes and not self.reset_clients[i].service_is_ready())):
                 out.append(ns)
         return out
@@ -264,6 +270,9 @@ class SimNode(Node):
             tmp = path.with_suffix(path.suffix + ".tmp")
             tmp.write_text(json.dumps(self.result, indent=1))
             tmp.replace(path)
+        # The last true_level messages must reach every reader before this process exits.
+        for pub in self.truth_pubs:
+            pub.wait_for_all_acked(Duration(seconds=2.0))
         self.state = "done"
         self.done = True
 
