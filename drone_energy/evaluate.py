@@ -144,13 +144,17 @@ def simulate(
     d: Draws,
     keep: bool = False,
     channel: Callable[[np.ndarray], np.ndarray] | None = None,
+    filter_params: ModelParams | None = None,
 ) -> tuple[np.ndarray, dict, Trajectory | None]:
     """Run the policy on the draws; returns per-episode discounted costs and counters.
 
     `channel` maps the gauge readings y_t to what the controller sees (e.g. the
     float32 percentage of a sensor_msgs/BatteryState, NaN for a lost reading);
-    by default the controller sees y_t itself.
+    by default the controller sees y_t itself. `filter_params` (default p) are
+    the parameters the drone's Kalman filter believes, e.g. ones fitted from
+    data, while p drives the true dynamics and the cost.
     """
+    fp = p if filter_params is None else filter_params
     N, T = d.consumption.shape
     plant = Plant(p, d)
     traj = Trajectory(*(np.empty((N, T)) for _ in range(7))) if keep else None
@@ -161,7 +165,7 @@ def simulate(
         y = plant.reading()
         if channel is not None:
             y = np.asarray(channel(y), dtype=float)
-        b = belief.initial(p, y) if t == 0 else belief.step(p, b, a, y)
+        b = belief.initial(fp, y) if t == 0 else belief.step(fp, b, a, y)
         a = clip_action(b.mean, policy.act(t, b.mean, b.var, y))
         cost, z = plant.apply(a)
         if keep:
@@ -177,10 +181,17 @@ def simulate(
     return plant.discounted, counters, traj
 
 
-def evaluate(p: ModelParams, policy: Policy, episodes: int = 3000, seed: int = 0, draws: Draws | None = None) -> Evaluation:
+def evaluate(
+    p: ModelParams,
+    policy: Policy,
+    episodes: int = 3000,
+    seed: int = 0,
+    draws: Draws | None = None,
+    filter_params: ModelParams | None = None,
+) -> Evaluation:
     """Mean discounted cost and counters of `policy` over `episodes` episodes."""
     d = draws if draws is not None else draw(p, episodes, seed)
-    costs, c, _ = simulate(p, policy, d)
+    costs, c, _ = simulate(p, policy, d, filter_params=filter_params)
     n = costs.size
     return Evaluation(
         policy=getattr(policy, "name", type(policy).__name__),

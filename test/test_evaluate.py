@@ -72,3 +72,25 @@ def test_controller_silence_failsafe():
     assert back.failsafe
     ok = ctl.decide(99.0)
     assert ok.accepted and not ok.failsafe
+
+
+def test_filter_params_drive_the_belief_only():
+    """A drone whose filter believes other parameters: true dynamics and cost stay those of p."""
+    p = ModelParams()
+    q = p.replace(mean_consumption=3.3, sd_observation=1.5)
+    pol = StaticPolicy(30, 45)
+    d = draw(p, 6, 5)
+    costs, _, tr = simulate(p, pol, d, keep=True, filter_params=q)
+    _, _, same = simulate(p, pol, d, keep=True)
+    np.testing.assert_array_equal(tr.level[:, 0], same.level[:, 0])  # same true start
+    assert not np.array_equal(tr.mean, same.mean)
+    for i in range(6):
+        ctl = DroneController(q, pol)
+        decisions = [ctl.decide(tr.reading[i, t]) for t in range(p.horizon)]
+        np.testing.assert_array_equal([x.mean for x in decisions], tr.mean[i])
+        x, total = d.x0[i], 0.0
+        for t in range(p.horizon):
+            total += p.discount**t * float(step_cost(p, x, tr.action[i, t], d.consumption[i, t]))
+            x = max(0.0, x + tr.action[i, t] - d.consumption[i, t])
+        assert abs(total - costs[i]) < 1e-9
+    assert evaluate(p, pol, draws=d, filter_params=q).mean == costs.mean()

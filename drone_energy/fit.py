@@ -1,0 +1,185 @@
+"""Maximum-likelihood estimates of the model's noise parameters from missions.
+
+Data: per drone, the readings y_t (NaN where missed or rejected) and the
+charges a_t actually commanded, on the step grid of SPEC.md section 1. In the
+linear-Gaussian model (the floor at 0 ignored: a mission whose battery hits 0
+violates it)
+
+    x_0 ~ N(xbar0, sigma_x0^2),  x_{t+1} = x_t + a_t - D_t,  D_t ~ N(Dbar, sigma_D^2),
+    y_t = x_t + eta_t,           eta_t ~ N(0, sigma_eta^2),
+
+the core's Kalman filter (`belief.predict` / `belief.correct`) gives the
+one-step predictive law N(m_t, P_t + sigma_eta^2) of each reading, hence the
+exact log-likelihood as a sum over readings. `fit` maximizes it over
+theta = (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) (L-BFGS on log standard
+deviations) from moment-based starting values, and reports standard errors
+from the inverse of the observed information (a finite-difference Hessian of
+the negative log-likelihood at the optimum).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from drone_energy import belief
+from drone_energy.errors import DroneEnergyError
+from drone_energy.model import FULL, ModelParams
+
+#: The fitted parameters: (ModelParams field, symbol).
+FIELDS = (
+    ("mean_consumption", "Dbar"),
+    ("sd_consumption", "sigma_D"),
+    ("sd_observation", "sigma_eta"),
+    ("initial_mean", "xbar0"),
+    ("initial_sd", "sigma_x0"),
+)
+_LOG = (False, True, True, False, True)  # optimized on the log scale
+_TINY = 1e-6
+
+
+class FitError(DroneEnergyError):
+    """The missions do not determine the parameters (too little data, no readings)."""
+
+
+@dataclass
+class Fit:
+    params: ModelParams  # base parameters with the five estimates put in
+    estimates: dict[str, float]  # field -> estimate
+    stderr: dict[str, float]  # field -> standard error (NaN if not identified)
+    log_likelihood: float
+    drones: int
+    readings: int
+    steps: int
+    converged: bool
+    message: str
+
+    def summary(self) -> dict:
+        return {
+            "estimates": self.estimates,
+            "stderr": self.stderr,
+            "log_likelihood": self.log_likelihood,
+            "drones": self.drones,
+            "readings": self.readings,
+            "steps": self.steps,
+            "converged": self.converged,
+        }
+
+
+def _check(readings: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    y = np.atleast_2d(np.asarray(readings, dtype=float))
+    a = np.atleast_2d(np.asarray(actions, dtype=float))
+    if y.shape != a.shape:
+        raise FitError(f"readings {y.shape} and actions {a.shape} must have the same shape (drones, steps)")
+    if not np.isfinite(a).all():
+        raise FitError("every step needs its commanded charge (actions must be finite)")
+    return y, a
+
+
+def with_values(base: ModelParams, values: np.ndarray) -> ModelParams:
+    """base with the five fitted fields replaced (xbar0 kept inside [0, 100])."""
+    v = dict(zip((f for f, _ in FIELDS), (float(x) for x in values), strict=True))
+    v["initial_mean"] = min(FULL, max(0.0, v["initial_mean"]))
+    return base.replace(**v)
+
+
+def log_likelihood(p: ModelParams, readings: np.ndarray, actions: np.ndarray) -> float:
+    """Exact Gaussian log-likelihood of the readings given the charges, by the core Kalman filter."""
+    y, a = _check(readings, actions)
+    r = p.sd_observation**2
+    b = belief.prior(p, (y.shape[0],))
+    total = 0.0
+    for t in range(y.shape[1]):
+        if t > 0:
+            b = belief.predict(p, b, a[:, t - 1])
+        seen = np.isfinite(y[:, t])
+        s = b.var[seen] + r
+        v = y[seen, t] - b.mean[seen]
+        total += float(-0.5 * np.sum(np.log(2 * math.pi * s) + v * v / s))
+        b = belief.correct(b.mean, b.var, y[:, t], p.sd_observation)
+    return total
+
+
+def _start(y: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Moment estimates: differences dy_t - a_{t-1} = -D + eta_t - eta_{t-1} are MA(1)."""
+    d = y[:, 1:] - y[:, :-1] - a[:, :-1]
+    ok = np.isfinite(d)
+    dbar = float(-np.mean(d[ok]))
+    c = d - (-dbar)
+    g0 = float(np.mean(c[ok] ** 2))
+    both = ok[:, 1:] & ok[:, :-1]
+    g1 = float(np.mean((c[:, 1:] * c[:, :-1])[both])) if both.any() else -g0 / 3
+    r = max(-g1, 0.05 * g0)
+    q = max(g0 - 2 * r, 0.05 * g0)
+    y0 = y[np.isfinite(y[:, 0]), 0]
+    x0 = float(np.mean(y0)) if y0.size else float(np.nanmean(y))
+    v0 = float(np.var(y0)) - r if y0.size > 1 else r
+    return np.array([dbar, math.sqrt(q), math.sqrt(r), x0, math.sqrt(max(v0, 0.05 * r))])
+
+
+def _to_free(v: np.ndarray) -> np.ndarray:
+    return np.array([math.log(max(x, _TINY)) if lg else x for x, lg in zip(v, _LOG, strict=True)])
+
+
+def _from_free(z: np.ndarray) -> np.ndarray:
+    return np.array([math.exp(x) if lg else x for x, lg in zip(z, _LOG, strict=True)])
+
+
+def _hessian(f, x: np.ndarray) -> np.ndarray:
+    """Central finite-difference Hessian of f at x."""
+    n = x.size
+    h = 1e-4 * np.maximum(1.0, np.abs(x))
+    hess = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            def at(si: float, sj: float) -> float:
+                z = x.copy()
+                z[i] += si * h[i]
+                z[j] += sj * h[j]
+                return f(z)
+            val = (at(1, 1) - at(1, -1) - at(-1, 1) + at(-1, -1)) / (4 * h[i] * h[j])
+            hess[i, j] = hess[j, i] = val
+    return hess
+
+
+def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = None) -> Fit:
+    """MLE of (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) from (drones, steps) arrays."""
+    y, a = _check(readings, actions)
+    if y.shape[1] < 3 or np.isfinite(y).sum() < 10:
+        raise FitError(f"too little data to fit: {int(np.isfinite(y).sum())} readings over {y.shape[1]} steps")
+    base = base or ModelParams()
+
+    def nll_natural(v: np.ndarray) -> float:
+        if v[1] < 0 or v[2] <= 0 or v[4] < 0 or v[1] + v[4] <= 0:
+            return math.inf
+        return -log_likelihood(with_values(base, v), y, a)
+
+    def nll_free(z: np.ndarray) -> float:
+        return nll_natural(_from_free(z))
+
+    z0 = _to_free(_start(y, a))
+    res = minimize(nll_free, z0, method="L-BFGS-B")
+    # A second pass from the first optimum tightens the finite-difference gradient's stopping point.
+    res = minimize(nll_free, res.x, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 4000})
+    est = _from_free(res.x)
+    hess = _hessian(nll_natural, est)
+    try:
+        cov = np.linalg.inv(hess)
+        se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+    except np.linalg.LinAlgError:
+        se = np.full(est.size, np.nan)
+    names = [f for f, _ in FIELDS]
+    return Fit(
+        params=with_values(base, est),
+        estimates=dict(zip(names, map(float, est), strict=True)),
+        stderr=dict(zip(names, map(float, se), strict=True)),
+        log_likelihood=-float(res.fun),
+        drones=y.shape[0],
+        readings=int(np.isfinite(y).sum()),
+        steps=y.shape[1],
+        converged=bool(res.success),
+        message=str(res.message),
+    )
