@@ -54,10 +54,13 @@ def main() -> None:
             est[k].append(f.estimates[k])
             se[k].append(f.stderr[k])
         if m < args.cost_missions:
-            got = evaluate.evaluate(true, TablePolicy.from_solution(solve_exact(f.params)), draws=test, filter_params=f.params)
+            fitted = TablePolicy.from_solution(solve_exact(f.params))
+            got = evaluate.evaluate(true, fitted, draws=test, filter_params=f.params)
             gaps.append(evaluate.compare(got, best).diff_mean / best.mean)
-    print(f"\n{args.missions} missions of {args.drones} drones x {args.steps} steps; fit median {statistics.median(seconds):.2f} s")
-    print(f"{'parameter':<18} {'true':>6} {'med |rel err|':>14} {'emp. sd':>8} {'med SE':>8} {'95% cover':>10} {'within tol':>11}")
+    print(f"\n{args.missions} missions of {args.drones} drones x {args.steps} steps; "
+          f"fit median {statistics.median(seconds):.2f} s")
+    print(f"{'parameter':<18} {'true':>6} {'med |rel err|':>14} {'emp. sd':>8} {'med SE':>8} "
+          f"{'95% cover':>10} {'within tol':>11}")
     for (k, sym), v in zip(fit.FIELDS, want.values(), strict=True):
         e, s = np.array(est[k]), np.array(se[k])
         rel = np.abs(e / v - 1)

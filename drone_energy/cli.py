@@ -21,6 +21,8 @@ COMMAND_MODULES = [
     "drone_energy.commands.train",
     "drone_energy.commands.figures",
     "drone_energy.commands.swarm",
+    "drone_energy.commands.replay",
+    "drone_energy.commands.fit",
 ]
 
 

@@ -133,14 +133,15 @@ def _hessian(f, x: np.ndarray) -> np.ndarray:
     n = x.size
     h = 1e-4 * np.maximum(1.0, np.abs(x))
     hess = np.empty((n, n))
+    def at(i: int, j: int, si: float, sj: float) -> float:
+        z = x.copy()
+        z[i] += si * h[i]
+        z[j] += sj * h[j]
+        return f(z)
+
     for i in range(n):
         for j in range(i, n):
-            def at(si: float, sj: float) -> float:
-                z = x.copy()
-                z[i] += si * h[i]
-                z[j] += sj * h[j]
-                return f(z)
-            val = (at(1, 1) - at(1, -1) - at(-1, 1) + at(-1, -1)) / (4 * h[i] * h[j])
+            val = (at(i, j, 1, 1) - at(i, j, 1, -1) - at(i, j, -1, 1) + at(i, j, -1, -1)) / (4 * h[i] * h[j])
             hess[i, j] = hess[j, i] = val
     return hess
 

@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import fnmatch
 import importlib
+import json
+import os
 import sys
 import time
 from datetime import UTC, datetime
+from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -31,9 +34,17 @@ DEFAULT_TOPICS = [
     "/drone_*/battery_state",
     "/drone_*/recharge_cmd",
     "/drone_*/belief",
-    "/drone_*/ground_truth",
+    "/drone_*/true_level",
     "/diagnostics",
 ]
+
+#: The runtime's per-drone topics (README "ROS 2 runtime") and their types, for `expect_drones`.
+RUNTIME_TOPICS = {
+    "battery_state": "sensor_msgs/msg/BatteryState",
+    "recharge_cmd": "std_msgs/msg/Float32",
+    "belief": "std_msgs/msg/Float64MultiArray",
+    "true_level": "std_msgs/msg/Float64MultiArray",
+}
 
 #: name -> (default, description); every setting is a declared ROS parameter.
 PARAMETERS: dict[str, tuple[object, str]] = {
@@ -48,6 +59,11 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "max_bag_duration": (0.0, "seconds per .mcap file before a new one is started (0: no split)"),
     "min_free_mb": (16, "MiB that must be free on the output file system at start"),
     "queue_depth": (1000, "subscription queue depth (keep-last) per topic"),
+    "expect_drones": (0, "subscribe at start, before any publisher exists, to the runtime topics of drones "
+                         "0..N-1 (and /diagnostics) that match `topics`, so that no first message is missed"),
+    "namespace_prefix": ("/drone_", "namespace prefix of the drones, for expect_drones"),
+    "status_file": ("", "JSON file rewritten whenever a subscription gets matched: {output, matched, waiting} "
+                        "(empty: none); wait on it before starting a mission"),
 }
 
 
@@ -121,13 +137,46 @@ class RecorderNode(Node):
         )
         self.failed: str | None = None
         self.subs: dict[str, object] = {}
+        self.expected: dict[str, str] = {}  # topic -> type, subscribed reliable before a publisher was seen
+        self.types: dict[str, str] = {}  # topic -> type of every subscription
+        self.matched: set[str] = set()  # subscriptions with at least one matched publisher
+        status = str(get("status_file").value)
+        self.status_file = Path(status) if status else None
+        prefix = str(get("namespace_prefix").value)
+        names = [f"{prefix}{i}/{t}" for i in range(int(get("expect_drones").value)) for t in RUNTIME_TOPICS]
+        for topic in names + (["/diagnostics"] if names else []):
+            msgtype = RUNTIME_TOPICS.get(topic.rsplit("/", 1)[-1], "diagnostic_msgs/msg/DiagnosticArray")
+            if matches(topic, self.include, self.exclude):
+                self.expected[topic] = msgtype
+                self._subscribe(topic, msgtype, subscription_qos([], self.depth))
         self.create_timer(float(get("poll_period").value), self.poll)
         self.create_timer(float(get("flush_period").value), self.flush)
         self.get_logger().info(f"recording {', '.join(self.include)} into {self.writer.path}")
         self.poll()
 
+    def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
+        self.types[topic] = msgtype
+        self.subs[topic] = self.create_subscription(
+            message_class(msgtype), topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True
+        )
+
+    def _declare(self, topic: str, msgtype: str) -> None:
+        """Declare the topic to the writer with its publishers' offered QoS (as rosbag2 records it)."""
+        infos = self.get_publishers_info_by_topic(topic)
+        self.writer.add_topic(topic, msgtype, [offered_qos(i.qos_profile) for i in infos] or [bag.Qos()])
+
     def poll(self) -> None:
         """Subscribe to matching topics that have a publisher and are not recorded yet."""
+        for topic, msgtype in list(self.expected.items()):
+            infos = self.get_publishers_info_by_topic(topic)
+            if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+                # a reliable subscription never matches a best-effort publisher: re-subscribe best effort
+                self.destroy_subscription(self.subs[topic])
+                self._subscribe(topic, msgtype, subscription_qos([i.qos_profile for i in infos], self.depth))
+                del self.expected[topic]
+                self.get_logger().info(f"{topic}: best-effort publisher, re-subscribed best effort")
+            elif infos:
+                del self.expected[topic]
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs or not types or not matches(topic, self.include, self.exclude):
                 continue
@@ -136,17 +185,30 @@ class RecorderNode(Node):
                 continue  # only subscribers so far: wait for a publisher to learn its QoS
             msgtype = types[0]
             try:
-                cls = message_class(msgtype)
-                self.writer.add_topic(topic, msgtype, [offered_qos(i.qos_profile) for i in infos])
+                self._declare(topic, msgtype)
+                self._subscribe(topic, msgtype, subscription_qos([i.qos_profile for i in infos], self.depth))
             except (ImportError, AttributeError, ValueError, bag.BagError) as exc:
                 self.get_logger().warn(f"{topic}: cannot record {msgtype} ({exc})")
                 self.subs[topic] = None
                 continue
-            qos = subscription_qos([i.qos_profile for i in infos], self.depth)
-            self.subs[topic] = self.create_subscription(
-                cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True
-            )
             self.get_logger().info(f"recording {topic} ({msgtype})")
+        self._update_status()
+
+    def _update_status(self) -> None:
+        """Note newly matched subscriptions; rewrite the status file when the set changed."""
+        new = [t for t, sub in self.subs.items() if sub is not None and t not in self.matched
+               and sub.get_publisher_count() > 0]
+        if not new:
+            return
+        self.matched.update(new)
+        for t in new:
+            self.get_logger().info(f"{t}: matched")
+        if self.status_file:
+            status = {"output": str(self.writer.path), "matched": sorted(self.matched),
+                      "waiting": sorted(set(self.subs) - self.matched)}
+            tmp = self.status_file.with_name(self.status_file.name + ".tmp")
+            tmp.write_text(json.dumps(status))
+            os.replace(tmp, self.status_file)
 
     def on_message(self, topic: str, data: bytes, info: dict | None) -> None:
         if self.failed:
@@ -154,6 +216,8 @@ class RecorderNode(Node):
         now = time.time_ns()
         sent = (info or {}).get("source_timestamp") or now
         try:
+            if topic not in self.writer.topics:  # an expected topic's first message
+                self._declare(topic, self.types[topic])
             self.writer.write(topic, data, now, int(sent))
         except bag.BagError as exc:
             self.fail(str(exc))

@@ -1,0 +1,79 @@
+"""`drone-energy replay BAG`: re-run the onboard controller on a recorded mission and diff the decisions."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from drone_energy.commands.common import add_config_option, load
+from drone_energy.errors import ConfigError
+from drone_energy.policies import policy_from_spec
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("replay", help="replay a recorded bag: diff decisions offline, or --publish it onto ROS topics")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (or .mcap file)")
+    add_config_option(p)
+    p.add_argument("--policy", default="dp", metavar="P",
+                   help="the belief_nodes' policy spec: dp, a table file, static:LOW,HIGH, ... (default dp)")
+    p.add_argument("--silence-steps", type=int, default=5, help="the belief_nodes' silence_steps (default 5)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--publish", action="store_true", help="publish the recorded messages onto ROS topics instead")
+    p.add_argument("--rate", type=float, default=1.0, help="--publish: speed factor on the recorded timing")
+    p.add_argument("--topics", nargs="*", metavar="T", help="--publish: only these topics")
+    p.add_argument("--wait-subscribers", type=float, default=0.0, metavar="S",
+                   help="--publish: wait up to S s until every topic has a subscriber")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.publish:
+        from drone_energy.nodes.bag_player import play
+
+        if not args.rate > 0:
+            raise ConfigError(f"--rate must be > 0 (got {args.rate})")
+        total = 0
+        for path in args.bags:
+            n, seconds = play(path, args.rate, args.topics, args.wait_subscribers, progress=not args.json)
+            total += n
+            print(f"{path}: published {n} messages in {seconds:.2f} s (rate x{args.rate:g})")
+        return 0
+    from drone_energy import mission, replay
+
+    if args.silence_steps < 1:
+        raise ConfigError(f"--silence-steps must be >= 1 (got {args.silence_steps})")
+    params, options = load(args)
+    policy = policy_from_spec(args.policy, params, options)
+    start = time.perf_counter()
+    logs = mission.load(args.bags)
+    results = replay.replay(logs, params, policy, args.silence_steps)
+    seconds = time.perf_counter() - start
+    steps = sum(r.steps for r in results)
+    bad = sum(r.mismatches for r in results)
+    gaps = sum(r.gaps for r in results)
+    unparsed = sum(len(log.bad) for log in logs.values())
+    out = {
+        "bags": args.bags, "policy": policy.name, "drones": len(logs), "missions": len(results), "steps": steps,
+        "mismatches": bad, "gaps": gaps, "unparsed_messages": unparsed, "seconds": seconds,
+        "per_mission": [r.summary() for r in results],
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{'drone':<12} {'mission':>7} {'steps':>6} {'decision':>9} {'command':>8} {'reading':>8} {'gaps':>5} "
+              f"{'disc. cost':>11}")
+        for r in results:
+            cost = "-" if r.cost is None else f"{r.cost:.4f}"
+            cmd = r.command_mismatches if r.commands_recorded else "-"
+            rd = r.reading_mismatches if r.readings_checked else "-"
+            print(f"{r.namespace:<12} {r.index:>7} {r.steps:>6} {r.decision_mismatches:>9} {cmd!s:>8} {rd!s:>8} "
+                  f"{r.gaps:>5} {cost:>11}")
+            for e in r.examples:
+                print(f"    {e}")
+        print(f"replayed {len(results)} missions of {len(logs)} drones, {steps} steps in {seconds:.2f} s "
+              f"({steps / max(seconds, 1e-9):.0f} steps/s): {bad} mismatches, {gaps} steps missing from the recording")
+    if not results:
+        print("no belief messages in the bag: nothing to replay")
+        return 1
+    return 1 if bad or gaps else 0

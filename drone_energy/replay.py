@@ -1,0 +1,147 @@
+"""Offline replay of recorded missions: re-run the onboard controller, diff the decisions.
+
+For every drone mission of a bag (`drone_energy.mission`), a fresh
+`onboard.DroneController` with the given parameters and policy takes the
+steps again from the recorded inputs: the reading the node used (predict-only
+where the node took none). Each decision is compared, exactly, with what the
+node published: the belief mean, variance, charge and failsafe flag on
+`belief`, and the float32 charge on `recharge_cmd`. Where `battery_state` was
+recorded, every accepted reading must also be what `msg_adapters.battery`
+decodes from one of the drone's recorded BatteryState messages (the adapter
+is re-run too). Where `true_level` was recorded, the mission's discounted
+cost is reported, and each step's recorded cost is checked against
+`model.step_cost` on the recorded levels and charges.
+
+Steps missing from the recording (lost messages) are counted as gaps; the
+controller is re-synchronized on the next recorded belief.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drone_energy.mission import DroneLog, Mission, missions
+from drone_energy.model import ModelParams, step_cost
+from drone_energy.onboard import DroneController
+from drone_energy.policies import Policy
+from msg_adapters.battery import OcvCurve, read_battery_state
+
+#: At most this many mismatch descriptions are kept per mission.
+KEEP = 5
+
+
+@dataclass
+class MissionResult:
+    namespace: str
+    index: int
+    steps: int
+    decision_mismatches: int = 0
+    command_mismatches: int = 0
+    reading_mismatches: int = 0
+    gaps: int = 0
+    commands_recorded: bool = False
+    readings_checked: bool = False
+    cost: float | None = None  # recorded discounted cost (ground truth)
+    cost_steps: int = 0
+    cost_mismatches: int = 0
+    examples: list[str] = field(default_factory=list)
+
+    @property
+    def mismatches(self) -> int:
+        return self.decision_mismatches + self.command_mismatches + self.reading_mismatches
+
+    def note(self, text: str) -> None:
+        if len(self.examples) < KEEP:
+            self.examples.append(text)
+
+    def summary(self) -> dict:
+        return {k: getattr(self, k) for k in (
+            "namespace", "index", "steps", "decision_mismatches", "command_mismatches", "reading_mismatches",
+            "gaps", "commands_recorded", "readings_checked", "cost", "cost_steps", "cost_mismatches", "examples")}
+
+
+def _same(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+def decoded_percents(log: DroneLog, ocv: OcvCurve) -> set[float]:
+    """Percent values msg_adapters.battery decodes from the drone's recorded BatteryState messages."""
+    out: set[float] = set()
+    for t, msg in log.battery:
+        r = read_battery_state(msg, ocv, t)
+        if r.percent is not None:
+            out.add(r.percent)
+    return out
+
+
+def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_steps: int = 5,
+                   percents: set[float] | None = None) -> MissionResult:
+    res = MissionResult(m.namespace, m.index, m.steps, commands_recorded=bool(m.commands),
+                        readings_checked=percents is not None)
+    ctl = DroneController(params, policy, silence_steps=silence_steps)
+    for k, b in enumerate(m.beliefs):
+        step = int(b["step"])
+        if step != ctl.step:
+            res.gaps += step - ctl.step if step > ctl.step else 1
+            res.note(f"step {ctl.step}: recording jumps to step {step}")
+            if k > 0:
+                prev = m.beliefs[k - 1]
+                ctl.restore(step, *_resync(params, prev, step))
+            else:
+                ctl.step = step
+        accepted = bool(b["accepted"])
+        reading = float(b["reading"]) if accepted else None
+        d = ctl.decide(reading)
+        got = (d.mean, d.var, d.charge, float(d.failsafe), float(d.accepted))
+        want = (b["mean"], b["variance"], b["charge"], b["failsafe"], b["accepted"])
+        if not all(_same(x, y) for x, y in zip(got, want, strict=True)):
+            res.decision_mismatches += 1
+            res.note(f"step {step}: replay mean/var/charge {d.mean!r}/{d.var!r}/{d.charge!r}, "
+                     f"recorded {b['mean']!r}/{b['variance']!r}/{b['charge']!r}")
+        if m.commands and np.float32(d.charge) != np.float32(m.commands[k]):
+            res.command_mismatches += 1
+            res.note(f"step {step}: recharge_cmd {m.commands[k]!r}, replay {np.float32(d.charge)!r}")
+        if percents is not None and accepted and reading not in percents:
+            res.reading_mismatches += 1
+            res.note(f"step {step}: reading {reading!r} is no recorded BatteryState's decoded percent")
+    if m.truth:
+        _cost(m, params, res)
+    return res
+
+
+def _resync(params: ModelParams, prev: dict[str, float], step: int) -> tuple[float, float, float]:
+    """The belief just before `step` as far as the recording tells: the last recorded one, predicted on."""
+    gap = step - int(prev["step"]) - 1
+    mean = prev["mean"] + prev["charge"] - params.mean_consumption * gap
+    return mean, prev["variance"] + params.sd_consumption**2 * gap, 0.0 if gap else prev["charge"]
+
+
+def _cost(m: Mission, params: ModelParams, res: MissionResult) -> None:
+    truth = {int(t["step"]): t for t in m.truth}
+    charges = {int(b["step"]): b["charge"] for b in m.beliefs}
+    res.cost = float(sum(params.discount**s * t["cost"] for s, t in truth.items()))
+    for s, t in truth.items():
+        nxt = truth.get(s + 1)
+        if nxt is None or s not in charges or nxt["level"] <= 0:
+            continue  # the consumption of this step is not recoverable from the levels
+        x, a = t["level"], charges[s]
+        d = x + a - nxt["level"]
+        res.cost_steps += 1
+        want = float(step_cost(params, x, a, d))
+        if abs(want - t["cost"]) > 1e-6 * max(1.0, abs(t["cost"])):
+            res.cost_mismatches += 1
+            res.note(f"step {s}: recorded cost {t['cost']!r}, step_cost on the recorded levels {want!r}")
+
+
+def replay(logs: dict[str, DroneLog], params: ModelParams, policy: Policy, silence_steps: int = 5,
+           ocv: OcvCurve | None = None) -> list[MissionResult]:
+    ocv = ocv or OcvCurve()
+    out: list[MissionResult] = []
+    for log in logs.values():
+        percents = decoded_percents(log, ocv) if log.battery else None
+        for m in missions(log):
+            out.append(replay_mission(m, params, policy, silence_steps, percents))
+    return out
