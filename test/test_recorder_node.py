@@ -74,11 +74,13 @@ def test_topic_patterns():
 
 def test_records_patterns_and_late_topics_read_back_by_rosbags_and_mcap(node, procs, tmp_path, wait_until):
     out = tmp_path / "mission"
-    rec = start_recorder(procs, out)
+    # a diagnostics topic of our own: a stray node elsewhere on the machine may publish /diagnostics
+    diag = "/drone_0/test_diagnostics"
+    rec = start_recorder(procs, out, f"topics:=['/drone_*/battery_state', '/drone_*/recharge_cmd', '{diag}']")
     pubs = {
         "/drone_0/battery_state": node.create_publisher(BatteryState, "/drone_0/battery_state", RELIABLE),
         "/drone_0/recharge_cmd": node.create_publisher(Float32, "/drone_0/recharge_cmd", RELIABLE),
-        "/diagnostics": node.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE),
+        diag: node.create_publisher(DiagnosticArray, diag, RELIABLE),
     }
     ignored = node.create_publisher(String, "/drone_0/chatter", RELIABLE)  # matches no pattern
     for topic, pub in pubs.items():
@@ -91,8 +93,8 @@ def test_records_patterns_and_late_topics_read_back_by_rosbags_and_mcap(node, pr
         ignored.publish(String(data="x"))
     d = DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.WARN, name="drone_0", message="low",
                                                  values=[KeyValue(key="mean", value="31.5")])])
-    pubs["/diagnostics"].publish(d)
-    sent["/diagnostics"].append(d)
+    pubs[diag].publish(d)
+    sent[diag].append(d)
     # a drone that joins after the recorder started
     late = node.create_publisher(BatteryState, "/drone_7/battery_state", RELIABLE)
     wait_until(lambda: late.get_subscription_count() > 0, timeout=20, what="recorder on the late topic")
@@ -124,7 +126,7 @@ def test_records_patterns_and_late_topics_read_back_by_rosbags_and_mcap(node, pr
                 np.float32(b.percentage), np.float32(b.voltage), b.header.frame_id, b.header.stamp.sec)
             assert list(a.cell_voltage) == list(np.float32(b.cell_voltage))
     assert [m.data for m in got["/drone_0/recharge_cmd"]] == [np.float32(m.data) for m in sent["/drone_0/recharge_cmd"]]
-    s = got["/diagnostics"][0].status[0]
+    s = got[diag][0].status[0]
     assert (int(s.level), s.name, s.message, s.values[0].key, s.values[0].value) == (1, "drone_0", "low", "mean", "31.5")
 
     # the mcap reader with the mcap_ros2 decoder agrees
