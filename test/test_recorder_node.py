@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import BatteryState
@@ -105,14 +105,16 @@ def test_records_patterns_and_late_topics_read_back_by_rosbags_and_mcap(node, pr
         wait_until(lambda t=topic, n=len(msgs): flushed(out, t) == n, timeout=20, what=f"{topic} flushed")
     assert procs.stop(rec, signal.SIGINT) == 0
 
-    # the stored bytes are rclpy's serialization of what was published (DDS pads to 4 bytes)
-    stored: dict[str, list[bytes]] = {}
+    # rclpy's own deserializer turns the stored bytes back into exactly the published messages
+    # (bytes are not compared: CDR alignment padding is not initialized by every serializer)
+    stored: dict[str, list] = {}
     for r in bag.BagReader(out).records():
         stored.setdefault(r.topic, []).append(r.data)
     assert set(stored) == set(sent)
     for topic, msgs in sent.items():
-        for a, b in zip(stored[topic], [serialize_message(m) for m in msgs], strict=True):
-            assert a[: len(b)] == b and len(a) - len(b) < 4 and not any(a[len(b):]), topic
+        cls = type(msgs[0])
+        as_sent = [deserialize_message(serialize_message(m), cls) for m in msgs]  # float32 fields rounded
+        assert [deserialize_message(raw, cls) for raw in stored[topic]] == as_sent, topic
 
     # rosbags (independent implementation) deserializes every message to what was published
     with RosbagsReader(out) as r:
