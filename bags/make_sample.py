@@ -7,7 +7,7 @@ starts) on a free ROS_DOMAIN_ID with localhost discovery: the recorder
 subscribes to every drone's topics before any publisher exists
 (`expect_drones`), the belief_nodes (policy `dp` on the embedded defaults)
 come up, the recorder's status file shows them matched, then the lockstep
-sim_node runs one mission (`recorders:=1`: it waits for the recorder on its
+sim_node runs one mission (`extra_subscribers:=1`: it waits for the recorder on its
 own topics too). When every step's messages are in the bag, the nodes are
 stopped with SIGINT and the recorder finishes the bag. Check it with
 `drone-energy replay <out>` (zero mismatches expected).
@@ -46,7 +46,7 @@ def record(out: Path, drones: int, seed: int, steps: int = 0) -> dict:
         sup.wait_until(lambda: status.is_file() and outputs <= set(json.loads(status.read_text())["matched"]),
                        timeout=120, what="the recorder matched to every belief_node", watch=[rec, *nodes])
         sim = sup.start("sim", [str(LIB / "sim_node"), "--ros-args", "-p", f"drones:={drones}", "-p", f"seed:={seed}",
-                                "-p", f"steps:={steps}", "-p", f"result_file:={result}", "-p", "recorders:=1",
+                                "-p", f"steps:={steps}", "-p", f"result_file:={result}", "-p", "extra_subscribers:=1",
                                 "-p", "step_timeout:=30.0"], env=env)
         sup.wait_until(lambda: not sim.alive(), timeout=600, what="the mission", watch=[rec, *nodes])
         if sim.popen.returncode != 0:

@@ -63,7 +63,7 @@ def recorded(tmp_path_factory):
                     timeout=60, what="recorder matched to every belief_node")
         result = tmp / "result.json"
         sim = procs.start([exe("sim_node"), "--ros-args", "-p", f"drones:={DRONES}", "-p", f"seed:={SEED}",
-                           "-p", f"result_file:={result}", "-p", "step_timeout:=30.0", "-p", "recorders:=1"])
+                           "-p", f"result_file:={result}", "-p", "step_timeout:=30.0", "-p", "extra_subscribers:=1"])
         sim_out, _ = sim.communicate(timeout=180)
         assert sim.returncode == 0, sim_out
         want = {f"/drone_{i}/{t}": STEPS for i in range(DRONES) for t in ("belief", "recharge_cmd", "true_level")}
