@@ -4,6 +4,7 @@ The dependency pins live here and only here (install_requires / extras).
 """
 
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
@@ -55,6 +56,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        # shipped actor artifacts (policy spec actor:config/policies/NAME)
+        *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("config/policies/*")) if Path(d).is_dir()],
     ],
     python_requires=">=3.11",
     install_requires=INSTALL_REQUIRES,

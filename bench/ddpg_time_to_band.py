@@ -63,12 +63,18 @@ def time_to_band(p, obs_mode, preset, seed, budget, draws, dp_eval) -> dict:
 
 
 def decision_times(p: ModelParams, directory: Path) -> dict:
+    """Median microseconds: act_one (one drone's floats, the onboard path), act on 0-d arrays, act on 50."""
     policy = ActorPolicy(load_actor(directory, expect=p))
-    one = (np.array(30.0), np.array(1.56), np.array(30.0))
-    batch = (np.linspace(10, 60, 50), np.full(50, 1.56), np.linspace(10, 60, 50))
+    m50, v50 = np.linspace(10, 60, 50), np.full(50, 1.56)
+    m0, v0 = np.array(30.0), np.array(1.56)
+    calls = {
+        "per_call_us": lambda: policy.act_one(7, 30.0, 1.56, 30.0),
+        "per_call_0d_array_us": lambda: policy.act(7, m0, v0, m0),
+        "per_batch50_us": lambda: policy.act(7, m50, v50, m50),
+    }
     out = {}
-    for name, (m, v, y) in (("per_call_us", one), ("per_batch50_us", batch)):
-        runs = timeit.repeat(lambda m=m, v=v, y=y: policy.act(7, m, v, y), number=2000, repeat=7)
+    for name, call in calls.items():
+        runs = timeit.repeat(call, number=2000, repeat=9)
         out[name] = round(statistics.median(runs) / 2000 * 1e6, 2)
     return out
 
@@ -123,8 +129,13 @@ def main() -> int:
     ap.add_argument("--sb3", action="store_true", help="also Stable-Baselines3 DDPG and TD3 (if installed)")
     ap.add_argument("--sb3-seconds", type=float, default=60.0)
     ap.add_argument("--out", default="results/bench_ddpg.json")
+    ap.add_argument("--decision-only", action="store_true", help="only the actor decision times")
     args = ap.parse_args()
     p = ModelParams()
+    shipped = share_dir() / "config" / "policies" / "ddpg-mean_time"
+    if args.decision_only:
+        print(json.dumps(decision_times(p, shipped)))
+        return 0
     draws = draw(p, args.episodes, seed=777)
     dp_eval = evaluate(p, TablePolicy.from_solution(solve_exact(p), "exact DP"), draws=draws)
     print(f"exact DP on {args.episodes} episodes: {dp_eval.mean:.3f} +/- {dp_eval.stderr:.3f}; band: < {100 * BAND:g}% gap")
@@ -145,10 +156,10 @@ def main() -> int:
         med = summary[mode]["median_seconds_to_band"]
         print(f"{mode:<10} median time to band {med:.1f} s ({summary[mode]['reached']}/{len(rs)} runs reached it)"
               + (f"; paper's DDPG belief means 1238.5 s, ratio {1238.5 / med:.0f}x" if np.isfinite(med) else ""))
-    shipped = share_dir() / "config" / "policies" / "ddpg-mean_time"
     decision = decision_times(p, shipped) if shipped.is_dir() else {}
     if decision:
-        print(f"numpy actor decision time: {decision['per_call_us']:.1f} us per call, "
+        print(f"numpy actor decision time: {decision['per_call_us']:.1f} us per call (act_one; "
+              f"{decision['per_call_0d_array_us']:.1f} us through act on 0-d arrays), "
               f"{decision['per_batch50_us']:.1f} us per batch of 50 ({decision['per_batch50_us'] / 50:.2f} us per drone)")
     sb3 = []
     if args.sb3:

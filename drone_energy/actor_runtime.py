@@ -30,8 +30,10 @@ Either way the charge is then clipped to 0 <= a <= 100 - xhat.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from drone_energy.errors import PolicyFileError
-from drone_energy.model import FULL, ModelParams, clip_action
+from drone_energy.model import FULL, ModelParams, clip_action, clip_one, share_dir
 from drone_energy.policies import document_params, read_document, register_policy_kind
 
 ACTOR_FORMAT = "drone_energy/actor"
@@ -61,8 +63,9 @@ def obs_size(mode: str, p: ModelParams) -> int:
     return {"mean": 1, "mean_time": 2, "belief": 2, "history": 2 * p.horizon + 2}[mode]
 
 
+@functools.lru_cache(maxsize=64)
 def obs_bounds(mode: str, p: ModelParams) -> tuple[np.ndarray, np.ndarray]:
-    """Per-component (low, high) of the observation vector."""
+    """Per-component (low, high) of the observation vector (cached: do not modify)."""
     n = obs_size(mode, p)
     low, high = np.full(n, OBS_LOW), np.full(n, OBS_HIGH)
     if mode == "belief":
@@ -90,42 +93,57 @@ class History:
             self.data[:, 2 + 2 * t] = np.asarray(action, dtype=float) / FULL
 
 
+def features(mode: str, p: ModelParams, t, mean, var) -> list:
+    """The components of a belief-based observation, before clipping; arrays or plain floats."""
+    if mode == "mean":
+        return [mean / FULL]
+    if mode == "mean_time":
+        return [mean / FULL, t / p.horizon]
+    if mode == "belief":
+        return [mean / FULL, var / max(p.initial_sd**2, 1e-9)]
+    raise ValueError(f"observation mode {mode!r}: expected one of {', '.join(OBS_MODES)}")
+
+
 def observe(mode: str, p: ModelParams, t: np.ndarray | int, mean: np.ndarray, var: np.ndarray,
             history: History | None = None) -> np.ndarray:
     """The network input (N, obs_size) for beliefs (N,) at step t."""
     mean = np.atleast_1d(np.asarray(mean, dtype=float))
-    tt = np.broadcast_to(np.asarray(t, dtype=float), mean.shape)
-    if mode == "mean":
-        cols = [mean / FULL]
-    elif mode == "mean_time":
-        cols = [mean / FULL, tt / p.horizon]
-    elif mode == "belief":
-        var = np.broadcast_to(np.asarray(var, dtype=float), mean.shape)
-        cols = [mean / FULL, var / max(p.initial_sd**2, 1e-9)]
-    elif mode == "history":
+    low, high = obs_bounds(mode, p)
+    if mode == "history":
         if history is None:
             raise ValueError("history observations need a History")
         out = history.data.copy()
-        out[:, 0] = tt / p.horizon
-        low, high = obs_bounds(mode, p)
-        return np.clip(out, low, high)
-    else:
-        raise ValueError(f"observation mode {mode!r}: expected one of {', '.join(OBS_MODES)}")
-    low, high = obs_bounds(mode, p)
-    return np.clip(np.stack(cols, axis=-1), low, high)
+        out[:, 0] = np.asarray(t, dtype=float) / p.horizon
+        return _clip(out, low, high)
+    tt = np.broadcast_to(np.asarray(t, dtype=float), mean.shape)
+    var = np.broadcast_to(np.asarray(var, dtype=float), mean.shape)
+    return _clip(np.stack(features(mode, p, tt, mean, var), axis=-1), low, high)
+
+
+def _clip(x: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    # np.clip's values, at a fraction of its per-call overhead (the onboard path is one row).
+    return np.minimum(np.maximum(x, low), high)
+
+
+def raw_charge(mapping: str, mean, u0, u1=None):
+    """Charge from the outputs u0 (, u1) before the action bound; arrays or plain floats.
+
+    `target`: 100 u0 - mean (negative: no charge). `threshold`: 100 u1 - mean if
+    mean < 100 u0, else 0. The bound (clip_action / clip_one) then makes every
+    non-positive value exactly 0.
+    """
+    if mapping == "target":
+        return FULL * u0 - mean
+    if mapping == "threshold":
+        return (mean < FULL * u0) * (FULL * u1 - mean)
+    raise ValueError(f"action mapping {mapping!r}: expected one of {', '.join(ACTION_MAPPINGS)}")
 
 
 def charge_from_output(mapping: str, mean: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Charge amount from the network output u (N, k) in [0, 1]; exactly 0 means keep flying."""
     mean = np.asarray(mean, dtype=float)
     u = np.asarray(u, dtype=float).reshape(mean.shape + (-1,))
-    if mapping == "target":
-        a = FULL * u[..., 0] - mean
-    elif mapping == "threshold":
-        a = np.where(mean < FULL * u[..., 0], FULL * u[..., 1] - mean, 0.0)
-    else:
-        raise ValueError(f"action mapping {mapping!r}: expected one of {', '.join(ACTION_MAPPINGS)}")
-    return clip_action(mean, np.where(a > 0.0, a, 0.0))
+    return clip_action(mean, raw_charge(mapping, mean, u[..., 0], u[..., -1]))
 
 
 # ------------------------------------------------------------------ the network
@@ -139,13 +157,18 @@ class Network:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         h = np.asarray(obs, dtype=np.float32)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(self.weights):
-            h = h @ w + b
-            if i < last:
-                np.maximum(h, 0.0, out=h)
-        # Stable sigmoid in float64, so the clipped tails do not overflow.
-        return 0.5 * (1.0 + np.tanh(0.5 * h.astype(np.float64)))
+        for w, b in self.weights[:-1]:
+            h = h @ w
+            h += b
+            np.maximum(h, 0.0, out=h)
+        w, b = self.weights[-1]
+        z = (h @ w + b).astype(np.float64)
+        # sigmoid(z) = (1 + tanh(z/2)) / 2: no overflow in the tails
+        z *= 0.5
+        np.tanh(z, out=z)
+        z += 1.0
+        z *= 0.5
+        return z
 
     @property
     def sizes(self) -> list[int]:
@@ -275,9 +298,32 @@ class ActorPolicy:
         u = a.net(observe(a.obs_mode, a.params, t, mean, var))
         return charge_from_output(a.mapping, mean, u)
 
+    def act_one(self, t: int, mean: float, var: float, reading: float = math.nan) -> float:
+        """`act` for one drone's floats, bit for bit (the onboard controller's path)."""
+        a = self.actor
+        if a.obs_mode == "history":
+            return float(self.act(np.array(t), np.array(mean), np.array(var), np.array(reading)))
+        low, high = obs_bounds(a.obs_mode, a.params)
+        # A (1, k) row, as `act` builds for one drone, so that BLAS takes the same path.
+        x = _clip(np.array([features(a.obs_mode, a.params, float(t), mean, var)]), low, high)
+        u = a.net(x)[0]
+        return clip_one(mean, float(raw_charge(a.mapping, mean, float(u[0]), float(u[-1]))))
+
+
+def resolve(arg: str) -> Path:
+    """An artifact path as given, else relative to the package's share directory.
+
+    So `actor:config/policies/ddpg-mean_time` finds the shipped actor both in a
+    checkout and in an installed (colcon / pip) package.
+    """
+    path = Path(arg).expanduser()
+    if not path.exists() and not path.is_absolute() and (share_dir() / path).exists():
+        return share_dir() / path
+    return path
+
 
 def _load_spec(arg: str, params: ModelParams) -> ActorPolicy:
-    return ActorPolicy(load_actor(arg, expect=params), name=f"actor:{arg}")
+    return ActorPolicy(load_actor(resolve(arg), expect=params), name=f"actor:{arg}")
 
 
 register_policy_kind("actor", _load_spec)

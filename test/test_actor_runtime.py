@@ -138,3 +138,14 @@ def test_table_files_share_the_document_checks(tmp_path):
     path.write_text(json.dumps({**doc, "version": 7}))
     with pytest.raises(PolicyFileError, match="format version 7"):
         TablePolicy.load(path)
+
+
+@pytest.mark.parametrize("mode, mapping", [("mean_time", "threshold"), ("belief", "target"), ("mean", "threshold")])
+def test_act_one_is_act_bit_for_bit(tmp_path, mode, mapping):
+    """The onboard float path gives the very floats of `act` on 0-d arrays."""
+    policy = ActorPolicy(load_actor(export_actor(trained_like(mode, mapping, seed=3), tmp_path / mode)))
+    rng = np.random.default_rng(1)
+    for t, mean, var in zip(rng.integers(0, 60, 300), rng.uniform(-20, 120, 300), rng.uniform(0, 30, 300), strict=True):
+        one = policy.act_one(int(t), float(mean), float(var), float(mean))
+        arr = policy.act(np.array(t), np.array(mean), np.array(var), np.array(mean))
+        assert isinstance(one, float) and one == float(arr)

@@ -117,7 +117,9 @@ def _plot(path: Path, table: list[dict], curves: dict, optimum: float) -> None:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
     names = [f"{r['approach']}" + (f" [{r['preset']}]" if r["preset"] else "") for r in table]
     gaps = [max(r["gap_percent"], 0.01) for r in table]
-    ax1.barh(range(len(table)), gaps, color=["tab:green" if g < 1 else "tab:red" for g in gaps])
+    colors = ["tab:gray" if r["approach"].startswith("Exact") else "tab:green" if g < 1 else "tab:red"
+              for r, g in zip(table, gaps, strict=True)]
+    ax1.barh(range(len(table)), gaps, color=colors)
     ax1.set_yticks(range(len(table)), names, fontsize=7)
     ax1.invert_yaxis()
     ax1.set_xscale("log")

@@ -57,6 +57,7 @@ class Preset:
     episodes: int = 10_000
     num_envs: int = 10
     updates_per_step: int = 1
+    n_step: int = 1  # TD target over n steps (1: the textbook DDPG)
     policy_frequency: int = 1  # actor update every k critic updates
     learning_starts: int = 2_000  # transitions before the first update
     reward_scale: float = 10.0  # reward = -cost / reward_scale
@@ -134,7 +135,10 @@ class CriticNet(nn.Module):
 
 
 class ReplayBuffer:
-    """Fixed-size ring buffer of (obs, act, reward, next_obs, done) as float32 tensors."""
+    """Fixed-size ring buffer of (obs, act, return, next_obs, discount) as float32 tensors.
+
+    `discount` multiplies Q(next_obs): gamma^n for an n-step return, 0 at the end of an episode.
+    """
 
     def __init__(self, size: int, n_obs: int, n_act: int, generator: torch.Generator) -> None:
         self.size, self.n, self.i = size, 0, 0
@@ -142,23 +146,23 @@ class ReplayBuffer:
         self.act = torch.zeros(size, n_act)
         self.rew = torch.zeros(size, 1)
         self.next_obs = torch.zeros(size, n_obs)
-        self.done = torch.zeros(size, 1)
+        self.discount = torch.zeros(size, 1)
         self.generator = generator
 
-    def add(self, obs, act, rew, next_obs, done) -> None:
+    def add(self, obs, act, rew, next_obs, discount: float) -> None:
         k = obs.shape[0]
         idx = (self.i + torch.arange(k)) % self.size
         self.obs[idx] = torch.as_tensor(obs, dtype=torch.float32)
         self.act[idx] = torch.as_tensor(act, dtype=torch.float32)
         self.rew[idx, 0] = torch.as_tensor(rew, dtype=torch.float32)
         self.next_obs[idx] = torch.as_tensor(next_obs, dtype=torch.float32)
-        self.done[idx, 0] = float(done)
+        self.discount[idx, 0] = float(discount)
         self.i = (self.i + k) % self.size
         self.n = min(self.n + k, self.size)
 
     def sample(self, batch: int):
         idx = torch.randint(0, self.n, (batch,), generator=self.generator)
-        return self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.done[idx]
+        return self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.discount[idx]
 
 
 @dataclass
@@ -231,6 +235,7 @@ def train(
     critic_loss = actor_loss = float("nan")
     start = time.perf_counter()
     T = params.horizon
+    n = preset.n_step
     rounds = math.ceil(preset.episodes / preset.num_envs)
     next_eval = preset.eval_every
     bar = tqdm(total=rounds * preset.num_envs, unit="ep", desc=f"ddpg {obs_mode}", disable=not progress, leave=False)
@@ -260,7 +265,8 @@ def train(
         noise_sd = (preset.noise_start + (preset.noise_end - preset.noise_start) * frac) / 100
         eps = preset.eps_end + (preset.eps_start - preset.eps_end) * math.exp(-rnd / preset.eps_decay)
         obs = env.reset(preset.num_envs, int(draw_seeds.integers(2**62)))
-        for _ in range(T):
+        past: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for t in range(T):
             # act: greedy output + Gaussian noise; with probability eps a uniform action
             with torch.no_grad():
                 u = actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(float)
@@ -270,17 +276,22 @@ def train(
             u = np.clip(u, 0.0, 1.0)
             next_obs, cost, _ = env.step(u)
             done = next_obs is None
-            rb.add(obs, u, -cost / preset.reward_scale, obs if done else next_obs, done)
+            # n-step returns: the transition from step s = t-n+1 is complete now (at the end, all of them)
+            past.append((obs, u, -cost / preset.reward_scale))
+            complete = range(max(0, t - n + 1), t + 1) if done else [t - n + 1] if t >= n - 1 else []
+            for s in complete:
+                ret = sum(preset.gamma**k * past[s + k][2] for k in range(t - s + 1))
+                rb.add(past[s][0], past[s][1], ret, past[s][0] if done else next_obs, 0.0 if done else preset.gamma**n)
             obs = next_obs
 
-            # learn: minibatch updates of the critic (TD(0)) and the actor (deterministic PG)
+            # learn: minibatch updates of the critic (n-step TD) and the actor (deterministic PG)
             if rb.n < preset.learning_starts:
                 continue
             for _ in range(preset.updates_per_step):
-                b_obs, b_act, b_rew, b_next, b_done = rb.sample(preset.batch_size)
+                b_obs, b_act, b_rew, b_next, b_disc = rb.sample(preset.batch_size)
                 with torch.no_grad():
                     q_next = critic_target(b_next, actor_target(b_next))
-                    y = b_rew + preset.gamma * (1.0 - b_done) * q_next
+                    y = b_rew + b_disc * q_next
                 q = critic(b_obs, b_act)
                 loss_q = nn.functional.mse_loss(q, y)
                 critic_opt.zero_grad()
