@@ -8,7 +8,7 @@ so no ROS import is needed), CDR message data, and channel metadata
 `offered_qos_profiles` (rosbag2's YAML).
 
 Durability: messages go into chunks; `flush()` closes the open chunk, writes
-it and fsyncs, and rewrites metadata.yaml atomically. After a crash (kill -9)
+it and fsyncs (metadata.yaml is replaced atomically every few seconds). After a crash (kill -9)
 every message of a flushed chunk is readable by `BagReader`, which tolerates a
 file cut in the middle of a record, and `recover()` rewrites such files with
 a summary and footer so that other readers (rosbags, `ros2 bag`) accept them.
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import re
 import shutil
@@ -226,6 +227,7 @@ class BagWriter:
     split_size: bytes per file before a new one is started (None: no limit).
     split_duration: seconds of log time per file (None: no limit).
     min_free: bytes that must be free on the file system at start.
+    metadata_period: seconds between metadata.yaml refreshes at flushes (also at splits and close).
     """
 
     def __init__(
@@ -239,6 +241,7 @@ class BagWriter:
         split_duration: float | None = None,
         min_free: int = 16 * 1024 * 1024,
         custom_data: Mapping[str, str] | None = None,
+        metadata_period: float = 5.0,
     ) -> None:
         self.path = Path(path)
         self.chunk_size = int(chunk_size)
@@ -250,6 +253,8 @@ class BagWriter:
         self.split_size = split_size
         self.split_duration = split_duration
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self.metadata_period = float(metadata_period)
+        self._last_metadata = -math.inf
         self.topics: dict[str, _Topic] = {}
         self.files: list[FileStats] = []
         self._closed = False
@@ -361,11 +366,17 @@ class BagWriter:
         self.write_metadata()
 
     def flush(self) -> None:
-        """Write the open chunk, fsync, and refresh metadata.yaml: all so far survives a crash."""
+        """Write the open chunk and fsync: every message so far survives a crash.
+
+        metadata.yaml is refreshed at most every `metadata_period` seconds (rendering
+        it for hundreds of topics costs more than the chunk); readers and `recover`
+        do not need it to be current.
+        """
         try:
             self._mcap.flush()
             self._sync()
-            self.write_metadata()
+            if time.monotonic() - self._last_metadata >= self.metadata_period:
+                self.write_metadata()
         except OSError as exc:
             raise BagError(f"{self.path}: flush failed ({exc.strerror or exc})") from None
         self._last_flush = time.monotonic()
@@ -424,6 +435,7 @@ class BagWriter:
 
     def write_metadata(self) -> None:
         write_metadata_file(self.path, self._metadata())
+        self._last_metadata = time.monotonic()
 
 
 def build_metadata(

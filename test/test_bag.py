@@ -169,3 +169,22 @@ def test_full_disk_mid_recording_keeps_flushed_data(tmp_path):
         assert got == [f"{i:08d}" * 16 for i in range(len(got))]
     finally:
         subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def test_crash_after_splits_reads_every_file(tmp_path):
+    """A crash with several files, metadata.yaml older than the newest: nothing flushed is lost."""
+    path = tmp_path / "split"
+    w = write_sample(path, 0, chunk_size=1024, split_size=3000, flush_period=1e9, metadata_period=1e9)
+    for i in range(300):
+        w.write_message("/drone_0/recharge_cmd", {"data": float(i)}, T0 + i)
+        if i % 25 == 24:
+            w.flush()
+    assert len(w.files) >= 3
+    # no close(): the last file has no footer, and metadata.yaml may not list it
+    got = [m.data for _, m in bag.BagReader(path).messages()]
+    assert got == [float(i) for i in range(300)]
+    assert bag.recover(path) == [path / w.files[-1].path]
+    with RosbagsReader(path) as r:
+        assert r.message_count == 300
+        assert [TYPESTORE.deserialize_cdr(raw, c.msgtype).data for c, _, raw in r.messages()] == got
+    w.abort()
