@@ -20,6 +20,7 @@ INSTALL_REQUIRES = [
     "mcap",
     "mcap-ros2-support",
     "pymavlink",
+    "pyserial",  # pymavlink's serial links (mavlink_bridge connection:=/dev/ttyUSB0)
     "pyyaml",
     "matplotlib",
     "tqdm",

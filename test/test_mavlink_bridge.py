@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import select
 import signal
 import socket
 import threading
+import tty
 
 import pytest
 from mavlink_harness import BIN, Probe, bridge_args, free_port
@@ -249,6 +252,53 @@ def test_emulator_cli_udp_px4_style_with_scheduled_faults(procs, probe, wait_unt
     summary = json.loads(emu.stdout.read().strip().splitlines()[-1])
     assert summary["received"] > 0 and summary["errors"] == 0
     assert procs.stop(bridge) == 0
+
+
+@pytest.fixture
+def pty_relay():
+    """A pseudo-terminal whose far end is relayed to a UDP address: a serial link to the emulator."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    stop = threading.Event()
+    target: list[tuple[str, int]] = []
+
+    def relay() -> None:
+        while not stop.is_set():
+            ready, _, _ = select.select([master, sock], [], [], 0.05)
+            try:
+                if master in ready and target:
+                    sock.sendto(os.read(master, 4096), target[0])
+                if sock in ready:
+                    os.write(master, sock.recv(65535))
+            except OSError:
+                pass  # the bridge closed or reopened its end
+
+    thread = threading.Thread(target=relay, daemon=True)
+    thread.start()
+
+    def connect(port: int) -> str:
+        target.append(("127.0.0.1", port))
+        return os.ttyname(slave)
+
+    yield connect
+    stop.set()
+    thread.join(timeout=5)
+    sock.close()
+    os.close(master)
+    os.close(slave)
+
+
+def test_serial_link_over_a_pty(procs, probe, emulators, pty_relay, wait_until):
+    port = free_port(socket.SOCK_DGRAM)
+    emu = emulators(udp_port=port, seed=12, initial_level=40.0, step_period=2.0)
+    device = pty_relay(port)
+    procs.start(bridge_args(probe.ns, device, baud=57600))
+    wait_until(lambda: sum(m.present for m in probe.battery) >= 3, timeout=20, what="telemetry over the serial link")
+    probe.command_until(30.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    wait_until(lambda: len(emu.snapshot()["battery_resets"]) == 1, timeout=20, what="a cycle over the serial link")
+    assert probe.diag()["link_state"] == "UP"
 
 
 def test_bridge_rejects_bad_parameters(procs):
