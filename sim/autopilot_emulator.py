@@ -77,7 +77,6 @@ class EmulatorConfig:
     takeoff_duration: float = 2.0  # s from the takeoff to cruising
     deny: dict[int, int] = field(default_factory=dict)  # command -> MAV_RESULT, for good
     signing_key: bytes | None = None
-    sign_outgoing_only: bool = False  # sign what we send, but accept unsigned (a misconfigured peer)
 
 
 class _Transport:
@@ -89,8 +88,6 @@ class _Transport:
         self.mav.robust_parsing = True
         if cfg.signing_key is not None:
             setup_signing(self.mav, cfg.signing_key, link_id=0, now=time.time())
-            if cfg.sign_outgoing_only:
-                self.mav.signing.allow_unsigned_callback = lambda _m, _i: True
         self.out: list[bytes] = []
 
     def write(self, buf: bytes) -> None:  # pymavlink's MAVLink.send writes here

@@ -17,6 +17,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, String
 
 BIN = Path(sys.prefix) / "bin"
+REPO = Path(__file__).resolve().parent.parent
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: Short timings so that a whole cycle takes a few seconds.

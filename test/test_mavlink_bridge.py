@@ -301,6 +301,21 @@ def test_serial_link_over_a_pty(procs, probe, emulators, pty_relay, wait_until):
     assert probe.diag()["link_state"] == "UP"
 
 
+def test_params_file(procs, probe, emulators, wait_until, tmp_path):
+    import yaml
+    from mavlink_harness import REPO
+
+    port = free_port()
+    emulators(tcp_port=port, seed=13)
+    doc = yaml.safe_load((REPO / "config" / "mavlink_bridge.yaml").read_text())
+    doc["/**"]["ros__parameters"]["connection"] = f"tcp:127.0.0.1:{port}"
+    params = tmp_path / "bridge.yaml"
+    params.write_text(yaml.safe_dump(doc))
+    procs.start([str(BIN / "mavlink_bridge"), "--ros-args", "-r", f"__ns:={probe.ns}", "--params-file", str(params)])
+    d = wait_until(lambda: probe.diag().get("link_state") == "UP" and probe.diag(), timeout=20, what="link up")
+    assert d["connection"] == f"tcp:127.0.0.1:{port}"
+
+
 def test_bridge_rejects_bad_parameters(procs):
     proc = procs.start(bridge_args("/drone_bad", "tcp:127.0.0.1:1", return_method="teleport"))
     assert proc.wait(timeout=30) == 2

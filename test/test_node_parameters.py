@@ -8,12 +8,15 @@ import pytest
 import yaml
 
 from drone_energy.nodes.belief_node import PARAMETERS as BELIEF_PARAMETERS
+from drone_energy.nodes.mavlink_bridge import PARAMETERS as BRIDGE
 from sim.sim_node import PARAMETERS as SIM_PARAMETERS
 
 REPO = Path(__file__).resolve().parent.parent
+BRIDGE_PARAMETERS = tuple((name, default, text) for name, (default, text) in BRIDGE.items())
 
 
-@pytest.mark.parametrize(("params", "file"), [(BELIEF_PARAMETERS, "belief_node.yaml"), (SIM_PARAMETERS, "sim_node.yaml")])
+@pytest.mark.parametrize(("params", "file"), [(BELIEF_PARAMETERS, "belief_node.yaml"), (SIM_PARAMETERS, "sim_node.yaml"),
+                                              (BRIDGE_PARAMETERS, "mavlink_bridge.yaml")])
 def test_params_file_mirrors_the_declared_parameters(params, file):
     doc = yaml.safe_load((REPO / "config" / file).read_text())
     assert doc["/**"]["ros__parameters"] == {name: default for name, default, _ in params}

@@ -54,7 +54,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "telemetry_rate": (2.0, "Hz requested for BATTERY_STATUS and SYS_STATUS (SET_MESSAGE_INTERVAL)"),
     "telemetry_timeout": (5.0, "s without battery telemetry on an up link before the streams are requested again"),
     "battery_id": (0, "BATTERY_STATUS id to use; -1: any"),
-    "capacity_ah": (float("nan"), "pack capacity in Ah, for BatteryState.charge; NaN: unknown"),
+    "capacity_ah": (0.0, "pack capacity in Ah, for BatteryState.charge and capacity; 0: unknown"),
     "frame_id": ("", "BatteryState header.frame_id"),
     "step_period": (1.0, "s of wall time per model step (set the belief_node's step_period to the same): battery_state is "
                     "published once per period, from the first battery message on, with the latest known reading of "

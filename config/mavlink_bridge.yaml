@@ -1,0 +1,68 @@
+# mavlink_bridge parameters (defaults: ArduPilot SITL on tcp:127.0.0.1:5760). README "MAVLink bridge" documents each.
+# ros2 run drone_energy mavlink_bridge --ros-args -r __ns:=/drone_0 --params-file config/mavlink_bridge.yaml
+/**:
+  ros__parameters:
+    # pymavlink connection: tcp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, or a serial device
+    connection: tcp:127.0.0.1:5760
+    # serial baud rate (serial devices only)
+    baud: 115200
+    # our MAVLink system id (an onboard computer shares the autopilot's)
+    source_system: 1
+    # our MAVLink component id (191: MAV_COMP_ID_ONBOARD_COMPUTER)
+    source_component: 191
+    # the autopilot's system id; 0: the first autopilot HEARTBEAT heard
+    target_system: 0
+    # s between our HEARTBEATs
+    heartbeat_period: 1.0
+    # s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, UDP keeps listening)
+    link_timeout: 3.0
+    # s between attempts to open the connection
+    reconnect_period: 1.0
+    # Hz requested for BATTERY_STATUS and SYS_STATUS (SET_MESSAGE_INTERVAL)
+    telemetry_rate: 2.0
+    # s without battery telemetry on an up link before the streams are requested again
+    telemetry_timeout: 5.0
+    # BATTERY_STATUS id to use; -1: any
+    battery_id: 0
+    # pack capacity in Ah, for BatteryState.charge and capacity; 0: unknown
+    capacity_ah: 0.0
+    # BatteryState header.frame_id
+    frame_id: ''
+    # s of wall time per model step (set the belief_node's step_period to the same): battery_state is published once per period, from the first battery message on, with the latest known reading of the period (an all-NaN message if none); 0: publish every battery message
+    step_period: 1.0
+    # publish battery_state during a recharge cycle too (false: pause it, for a consumer that counts steps by messages)
+    publish_during_cycle: true
+    # MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing
+    signing_key_file: ''
+    # MAVLink 2 signing link id
+    signing_link_id: 1
+    # how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE return_mode)
+    return_method: rtl
+    # mode for return_method=mode (ArduCopter name, or PX4 AUTO.RTL / AUTO.LAND)
+    return_mode: RTL
+    # battery_reset (MAV_CMD_BATTERY_RESET, SITL) or wait (a real pad: wait for the reading)
+    charge_method: battery_reset
+    # BATTERY_RESET param1: bit i resets battery i
+    battery_mask: 1
+    # % points below the target that count as charged
+    charge_tolerance: 2.0
+    # after charging: none, or takeoff (resume_mode, arm, NAV_TAKEOFF)
+    resume: none
+    # mode set before arming to resume
+    resume_mode: GUIDED
+    # m, NAV_TAKEOFF param7
+    takeoff_altitude: 10.0
+    # mode set after takeoff (e.g. AUTO to go on with a mission); empty: none
+    after_takeoff_mode: ''
+    # s to wait for a COMMAND_ACK before re-sending
+    ack_timeout: 1.5
+    # sends of one command in all before the cycle fails
+    max_attempts: 3
+    # s before re-sending a TEMPORARILY_REJECTED command
+    retry_delay: 1.0
+    # s from the return ACK until HEARTBEAT shows disarmed
+    land_timeout: 300.0
+    # s to wait for a charged reading
+    charge_timeout: 3600.0
+    # s between link polls
+    poll_period: 0.02
