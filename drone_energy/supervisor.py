@@ -53,7 +53,15 @@ except (OSError, AttributeError):  # not Linux: the supervisor's own teardown st
 
 
 def _die_with_parent() -> None:
-    """preexec_fn: the kernel sends SIGTERM to the child when its parent dies."""
+    """preexec_fn: the kernel sends SIGTERM to the child when its parent dies.
+
+    SIGINT and SIGTERM are reset to their defaults: a supervisor started in the
+    background (where the shell ignores SIGINT) must not pass that on, or the
+    children would ignore the stop signal.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(sig, signal.SIG_DFL)
     if _prctl is not None:
         _prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
 
@@ -350,11 +358,16 @@ class Terminated(BaseException):
 
 @contextlib.contextmanager
 def terminate_raises() -> Iterable[None]:
-    """Turn SIGTERM and SIGHUP into `Terminated` (SIGINT is already KeyboardInterrupt)."""
+    """Turn SIGTERM and SIGHUP into `Terminated`, and SIGINT into KeyboardInterrupt.
+
+    SIGINT is set explicitly: a shell starts background jobs with SIGINT ignored,
+    and a runner must still stop (and tear down) on it.
+    """
     def handler(signum: int, frame: object) -> None:
         raise Terminated(signal.Signals(signum).name)
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
     finally:

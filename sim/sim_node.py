@@ -29,7 +29,6 @@ from pathlib import Path
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -270,9 +269,6 @@ class SimNode(Node):
             tmp = path.with_suffix(path.suffix + ".tmp")
             tmp.write_text(json.dumps(self.result, indent=1))
             tmp.replace(path)
-        # The last true_level messages must reach every reader before this process exits.
-        for pub in self.truth_pubs:
-            pub.wait_for_all_acked(Duration(seconds=2.0))
         self.state = "done"
         self.done = True
 

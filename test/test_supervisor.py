@@ -167,3 +167,17 @@ def test_discovery_server_mode(tmp_path, wait_until):
         report = sup.stop_all()
     assert report.killed == []
     assert not server.alive()
+
+
+def test_children_stop_on_sigint_even_when_the_supervisor_ignores_it(tmp_path, wait_until):
+    """A shell starts background jobs with SIGINT ignored; children must not inherit that."""
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with Supervisor(tmp_path / "logs", grace=5.0) as sup:
+            child = sup.start("sleeper", [sys.executable, "-c", "print('up', flush=True); import time; time.sleep(600)"])
+            wait_until(lambda: "up" in child.log_path.read_text(), what="child up")
+            report = sup.stop_all()
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert report.killed == []
+    assert report.returncodes["sleeper"] in (-signal.SIGINT, 1)  # KeyboardInterrupt, not SIGKILL

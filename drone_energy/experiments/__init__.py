@@ -4,4 +4,5 @@
 EXPERIMENT_MODULES = [
     "drone_energy.experiments.paper_comparison",
     "drone_energy.experiments.table2",
+    "drone_energy.experiments.scaling",
 ]
