@@ -13,7 +13,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-from drone_energy.supervisor import SHM_DIR, Supervisor, start_discovery_server
+from drone_energy.supervisor import SHM_DIR, Supervisor, _bases_in_use, _shm_base, start_discovery_server
 
 HERE = Path(__file__).resolve().parent
 PARTICIPANT = str(HERE / "rclpy_participant.py")
@@ -152,7 +152,9 @@ def test_rclpy_participants_stop_and_shm_is_cleaned(tmp_path, wait_until):
     assert all(report.returncodes[k.name] == 0 for k in kids[1:]), [k.log_tail() for k in kids]
     segments = {n for n in ours if n.startswith("fastrtps_") and not n.startswith("fastrtps_port") and "_el" not in n}
     assert segments, ours  # Fast DDS shared memory was in use, so the check below means something
-    assert not (ours & _shm_names()), f"left in /dev/shm: {sorted(ours & _shm_names())}"
+    # What is left of ours is only what another live process (another run) still uses, e.g. a shared fastrtps_port70xx.
+    left = {n for n in ours & _shm_names() if _shm_base(n) not in _bases_in_use()}
+    assert not left, f"left in /dev/shm: {sorted(left)}"
     assert set(report.shm_removed) & segments  # the killed participant's segment was ours to remove
 
 
