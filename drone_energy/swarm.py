@@ -324,8 +324,11 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
             common["miss_after"] = 0.0
         launched = time.monotonic()
         belief_children = []
+        crash = {f.drone: f.step for f in opts.faults if f.target == "drone"}
         for first, count in groups(opts.drones, opts.group):
-            belief_children.append(_start_belief(sup, first, count, common, child_env, opts.group))
+            steps_ = [crash[i] for i in range(first, first + count) if i in crash]
+            belief_children.append(_start_belief(sup, first, count, common, child_env, opts.group,
+                                                 min(steps_) if steps_ else None))
         drone_child = {i: c for c, (first, count) in zip(belief_children, groups(opts.drones, opts.group), strict=True)
                        for i in range(first, first + count)}
         recorder = None
@@ -370,11 +373,13 @@ def run_swarm(opts: SwarmOptions) -> SwarmResult:
             if time.monotonic() > deadline:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
             sup.sample()
-            for f in injector.take_restarts():
-                sup.kill(drone_child[f.drone])  # reaps it (it is dead already)
-                restarts.append(_restart(sup, monitor, f.drone, common, child_env, sim))
+            for f in injector.crashed():
+                if not f.restart:
+                    continue
+                restarts.append(_restart(sup, monitor, f.drone, f.step, common, child_env, sim))
                 say(f"drone {f.drone} restarted from its belief at step {restarts[-1]['restored_step'] - 1}")
             time.sleep(0.05)
+        injector.crashed()  # a victim that died on the last step
         for c in injector.killed:
             c.killed = True
         if monitor.first_reading_at is not None:
@@ -485,43 +490,52 @@ def _finish_bag(path: Path, drones: int, errors: list[str]) -> dict[str, Any]:
 
 
 class _FaultInjector:
-    """SIGKILLs a drone's process (or the recorder) the moment its decision for a step arrives."""
+    """Fault injection. A drone's process kills itself after publishing the fault's step (belief_group
+    --crash-after); the recorder is SIGKILLed the moment drone 0's decision for the step arrives."""
 
     def __init__(self, faults: list[Fault], drone_child: dict[int, Child], recorder: Child | None,
                  say: Callable[[str], None]) -> None:
-        self.pending = list(faults)
+        self.drone_faults = [f for f in faults if f.target == "drone"]
+        self.recorder_faults = [f for f in faults if f.target == "recorder"]
         self.drone_child = drone_child
         self.recorder = recorder
         self.say = say
         self.lock = threading.Lock()
-        self.restarts: list[Fault] = []
         self.killed: list[Child] = []
 
     def on_decision(self, drone: int, step: int) -> None:
         with self.lock:
-            for f in list(self.pending):
-                if step < f.step or (f.target == "drone" and drone != f.drone) or (f.target == "recorder" and drone != 0):
-                    continue
-                victim = self.recorder if f.target == "recorder" else self.drone_child[f.drone]
-                self.pending.remove(f)
-                if victim is None:
-                    continue
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(victim.pid, 9)
-                self.killed.append(victim)
-                self.say(f"fault: {victim.name} SIGKILLed after {'drone 0' if f.target == 'recorder' else 'it'} "
-                         f"decided step {step}")
-                if f.restart:
-                    self.restarts.append(f)
+            for f in list(self.recorder_faults):
+                if drone == 0 and step >= f.step and self.recorder is not None:
+                    self.recorder_faults.remove(f)
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(self.recorder.pid, 9)
+                    self.killed.append(self.recorder)
+                    self.say(f"fault: recorder SIGKILLed after drone 0 decided step {step}")
 
-    def take_restarts(self) -> list[Fault]:
+    def crashed(self) -> list[Fault]:
+        """Drone faults whose process has died since the last call."""
+        out = []
         with self.lock:
-            out, self.restarts = self.restarts, []
+            for f in list(self.drone_faults):
+                child = self.drone_child[f.drone]
+                if not child.alive():
+                    self.drone_faults.remove(f)
+                    self.killed.append(child)
+                    self.say(f"fault: {child.name} died (SIGKILL after publishing step {f.step})")
+                    out.append(f)
         return out
 
 
-def _start_belief(sup: Supervisor, first: int, count: int, common: dict, env: dict, group: int) -> Child:
+def _start_belief(sup: Supervisor, first: int, count: int, common: dict, env: dict, group: int,
+                  crash_after: int | None = None) -> Child:
     args = _ros_args(common)
+    if crash_after is not None:
+        # Fault injection: the process kills itself right after publishing that step's decision.
+        argv = [sys.executable, "-m", "drone_energy.nodes.belief_group", "--first", str(first), "--count", str(count),
+                "--prefix", PREFIX, "--crash-after", str(crash_after), *args]
+        name = f"belief_{first}" if group == 1 else f"belief_group_{first}-{first + count - 1}"
+        return sup.start(name, argv, env=env)
     if group == 1:
         argv = [sys.executable, "-m", "drone_energy.nodes.belief_node", *args, "-r", f"__ns:={PREFIX}{first}"]
         return sup.start(f"belief_{first}", argv, env=env)
@@ -556,12 +570,15 @@ def _start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, e
     return sup.start("sim_node", [sys.executable, "-m", "sim.sim_node", *_ros_args(p)], env=env)
 
 
-def _restart(sup: Supervisor, monitor: Monitor, drone: int, common: dict, env: dict, sim: Child) -> dict:
+def _restart(sup: Supervisor, monitor: Monitor, drone: int, crashed_at: int, common: dict, env: dict,
+             sim: Child) -> dict:
     """Start drone `drone` again from its last published belief (the documented recovery source).
 
     The sim re-sends the reading of the step it waits for to a silent drone; the
     restarted node continues from the belief after the step before it.
     """
+    with contextlib.suppress(TimeoutError):  # the dead node's last message may still be on its way
+        sup.wait_until(lambda: monitor.decided(drone, crashed_at), 10.0, f"drone {drone}'s decision for step {crashed_at}")
     last = monitor.last_belief(drone)
     if last is None:
         raise RuntimeError(f"drone {drone} published no belief before it died: nothing to restore")

@@ -116,8 +116,8 @@ def test_killed_belief_node_is_reported_and_the_mission_goes_on(tmp_path):
     assert code == 1 and not s["ok"]
     assert s["fault_killed"] == ["belief_1"]
     lost = s["per_drone"][1]
-    assert not lost["decisions_match"] and lost["first_missing_step"] >= 5
-    assert lost["stragglers"] == 12 - lost["first_missing_step"]  # the sim reported every step it missed
+    assert not lost["decisions_match"] and lost["first_missing_step"] == 5  # it died right after publishing step 4
+    assert lost["stragglers"] == 12 - 5  # the sim reported every step it missed
     others = [s["per_drone"][i] for i in (0, 2)]
     assert all(r["decisions_match"] and r["cost"] == r["offline_cost"] for r in others)
     assert s["mismatched_drones"] == [1]
@@ -128,7 +128,7 @@ def test_restarted_belief_node_recovers_from_its_last_belief(tmp_path):
                      "--run-dir", str(tmp_path / "run"))
     assert code == 0, s["errors"]
     (r,) = s["restarts"]
-    assert r["drone"] == 2 and r["recovered"] and r["restored_step"] >= 6
+    assert r["drone"] == 2 and r["recovered"] and r["restored_step"] == 6  # it died right after publishing step 5
     assert s["decisions_match"] and s["total_cost"] == s["offline_total_cost"] and s["stragglers"] == 0
 
 

@@ -15,11 +15,17 @@ known belief instead of step 0: the belief after step STEP-1, i.e. the last
 `onboard.DroneController.restore`. The node then maps reading stamps to steps
 with the mission's start stamp (`-p mission_start:=...`), which the restarted
 node must be given.
+
+`--crash-after STEP` is fault injection for the swarm runner's tests: the
+process SIGKILLs itself right after publishing its decision for STEP, so a
+test knows exactly which decisions left the node before it died.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 
 import rclpy
@@ -37,6 +43,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--prefix", default="/drone_", help="namespace prefix (drone i lives in PREFIXi)")
     p.add_argument("--restore", metavar="STEP,MEAN,VAR,CHARGE",
                    help="resume one drone from its last published belief (see the module doc)")
+    p.add_argument("--crash-after", type=int, metavar="STEP", help="fault injection: SIGKILL this process after "
+                   "publishing the decision for STEP")
     args = p.parse_args(remove_ros_args(argv)[1:])
     if args.count < 1 or args.first < 0:
         p.error("--first must be >= 0 and --count >= 1")
@@ -49,6 +57,17 @@ def parse(argv: list[str]) -> argparse.Namespace:
             p.error(f"--restore: expected STEP,MEAN,VAR,CHARGE, got {args.restore!r}")
         args.restore = (int(step), mean, var, charge)
     return args
+
+
+class CrashingBeliefNode(BeliefNode):
+    """A belief node that dies (SIGKILL, no clean-up) once it has published step `crash_after`."""
+
+    crash_after: int = -1
+
+    def publish_decision(self, d) -> None:
+        super().publish_decision(d)
+        if d.step == self.crash_after:
+            os.kill(os.getpid(), signal.SIGKILL)
 
 
 def restore(node: BeliefNode, step: int, mean: float, var: float, charge: float) -> None:
@@ -67,8 +86,11 @@ def main(argv: list[str] | None = None) -> int:
     executor = SingleThreadedExecutor()
     code = 0
     try:
+        cls = BeliefNode
+        if args.crash_after is not None:
+            cls = type("CrashingBeliefNode", (CrashingBeliefNode,), {"crash_after": args.crash_after})
         for i in range(args.first, args.first + args.count):
-            node = BeliefNode(namespace=f"{args.prefix}{i}")
+            node = cls(namespace=f"{args.prefix}{i}")
             nodes.append(node)
             executor.add_node(node)
         if args.restore is not None:
