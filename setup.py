@@ -43,8 +43,8 @@ TEST_REQUIRES = [
 CONSOLE_SCRIPTS = [
     "drone-energy = drone_energy.cli:main",
     "recorder_node = drone_energy.nodes.recorder_node:main",
-    "belief_node = drone_energy.nodes.belief_node:main",
-    "sim_node = sim.sim_node:main",
+    "belief_node = drone_energy.nodes.entry:belief_node",
+    "sim_node = drone_energy.nodes.entry:sim_node",
     "mavlink_bridge = drone_energy.nodes.mavlink_bridge:main",
     "autopilot_emulator = sim.autopilot_emulator:main",
 ]

@@ -110,6 +110,7 @@ class SimNode(Node):
         self.extra_subscribers = int(get("extra_subscribers"))
 
         self.stragglers = np.zeros(self.n, dtype=np.int64)
+        self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
         self.charges = np.full(self.n, np.nan)
         self.messages: list[BatteryState] = []
@@ -121,9 +122,11 @@ class SimNode(Node):
         self.exit_code = 0
         self.result: dict | None = None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.steady = steady
+        self.rate = float(get("rate"))
+        if self.mode == "free" and not self.rate > 0:
+            raise DroneEnergyError(f"rate must be > 0 in free mode (got {self.rate})")
         self.create_timer(0.02, self.on_tick, clock=steady)
-        if self.mode == "free":
-            self.create_timer(1.0 / float(get("rate")), self.on_rate, clock=steady)
         self.get_logger().info(f"{self.n} drones, seed {self.seed}, {steps} steps, {self.mode}; waiting for belief_nodes")
 
     def _param(self, name: str):
@@ -185,6 +188,8 @@ class SimNode(Node):
         self.state = "running"
         self.get_logger().info("mission started")
         self._publish_step()
+        if self.mode == "free":  # started here, so that step 0 gets a full period too
+            self.create_timer(1.0 / self.rate, self.on_rate, clock=self.steady)
 
     # ------------------------------------------------------------ steps
 
@@ -234,6 +239,8 @@ class SimNode(Node):
         missing = np.isnan(self.charges)
         if missing.any():
             self.stragglers += missing
+            for i in np.flatnonzero(missing):
+                self.straggler_steps[i].append(t)
             names = ", ".join(self.names[i] for i in np.flatnonzero(missing))
             self.get_logger().warning(f"step {t}: no decision from {names}; they charge 0 this step")
         a = np.where(missing, 0.0, self.charges)
@@ -251,7 +258,8 @@ class SimNode(Node):
         drones = [
             {"drone": ns, "discounted_cost": float(p.discounted[i]), "undiscounted_cost": float(p.undiscounted[i]),
              "failures": int(p.failures[i]), "critical_events": int(p.critical[i]), "recharges": int(p.recharges[i]),
-             "stragglers": int(self.stragglers[i]), "late_decisions": int(self.late[i])}
+             "stragglers": int(self.stragglers[i]), "straggler_steps": self.straggler_steps[i],
+             "late_decisions": int(self.late[i])}
             for i, ns in enumerate(self.names)
         ]
         self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,

@@ -11,6 +11,7 @@ import json
 import math
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,11 +23,11 @@ from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from drone_energy.commands.common import load_file
-from drone_energy.evaluate import draw, simulate
-from drone_energy.onboard import DroneController
+from drone_energy.evaluate import Plant, draw, simulate
+from drone_energy.onboard import Decision, DroneController
 from drone_energy.policies import TablePolicy, policy_from_spec
 from msg_adapters.battery import DEFAULT_OCV_CELL_VOLTAGE, DEFAULT_OCV_PERCENT, fill_battery_state, gauge_channel
-from msg_adapters.runtime import parse_belief
+from msg_adapters.runtime import belief_msg, parse_belief
 
 NAN, INF = math.nan, math.inf
 SEC = 1_000_000_000
@@ -200,3 +201,93 @@ def test_lockstep_mission_costs_equal_the_offline_evaluator(procs, table, tmp_pa
     assert "mission done: 3 drones, 50 steps, seed 11" in out
     for n in nodes:
         assert procs.stop(n, signal.SIGINT) == 0
+
+
+def test_lockstep_reports_a_straggler_and_never_misattributes_its_late_decisions(procs, table, tmp_path, probe):
+    """drone_1 (played by the test) skips step 3 and answers it late: the sim times out, charges it 0,
+    counts the straggler and the late decision, and applies nothing of it to step 4."""
+    seed, drones, steps, period = 5, 2, 8, SEC
+    node0 = start_belief_node(procs, "/drone_0", f"policy:={table}")
+    readings = probe.collect(BatteryState, "/drone_1/battery_state", QoSProfile(depth=50))
+    belief_pub = probe.node.create_publisher(Float64MultiArray, "/drone_1/belief", 50)
+    probe.node.create_service(Trigger, "/drone_1/reset_mission", lambda req, res: setattr(res, "success", True) or res)
+    result = tmp_path / "result.json"
+    sim = procs.start([exe("sim_node"), "--ros-args", "-p", f"drones:={drones}", "-p", f"seed:={seed}",
+                       "-p", f"steps:={steps}", "-p", "step_timeout:=1.0", "-p", "resend_after:=0.2",
+                       "-p", f"result_file:={result}"])
+    charges = {t: 0.0 for t in range(steps)} | {5: 10.0}
+
+    def decide(step: int, charge: float) -> None:
+        d = Decision(step, 50.0, True, 50.0, 1.0, charge, 0, False)
+        belief_pub.publish(belief_msg(d))
+
+    def step_of(m: BatteryState) -> int:
+        return round((m.header.stamp.sec * SEC + m.header.stamp.nanosec - start) / period)
+
+    probe.wait(lambda: readings, 60, "the sim's first reading")
+    start = readings[0].header.stamp.sec * SEC + readings[0].header.stamp.nanosec
+    for t in range(steps):
+        probe.wait(lambda t=t: any(step_of(m) == t for m in readings), 30, f"the reading of step {t}")
+        if t == 3:
+            continue  # a straggler: the sim must time out on this step
+        if t == 4:
+            decide(3, 50.0)  # late: step 3 is already applied; must not become step 4's charge
+        decide(t, charges[t])
+    out, _ = sim.communicate(timeout=60)
+    assert sim.returncode == 0, out
+    got = json.loads(result.read_text())["per_drone"]
+    assert (got[1]["stragglers"], got[1]["late_decisions"], got[1]["recharges"]) == (1, 1, 1)
+    assert got[0]["stragglers"] == 0 and "step 3: no decision from /drone_1" in out
+    params, _ = load_file(None)
+    d = draw(params, drones, seed, steps=steps)
+    _, _, traj = simulate(params, TablePolicy.load(table, expect=params), d, keep=True, channel=gauge_channel)
+    plant = Plant(params, d)
+    for t in range(steps):
+        plant.apply(np.array([traj.action[0, t], charges[t] if t != 3 else 0.0]))
+    assert [g["discounted_cost"] for g in got] == plant.discounted.tolist()
+    assert procs.stop(node0, signal.SIGINT) == 0
+
+
+def test_free_running_mission(procs, table, tmp_path):
+    """Free-running at 5 Hz: the costs are those of the drones' decisions, with 0 at each straggler step."""
+    seed, drones, steps = 3, 2, 15
+    nodes = [start_belief_node(procs, f"/drone_{i}", f"policy:={table}", "battery_qos:=default") for i in range(drones)]
+    result = tmp_path / "result.json"
+    sim = procs.start([exe("sim_node"), "--ros-args", "-p", f"drones:={drones}", "-p", f"seed:={seed}",
+                       "-p", "mode:=free", "-p", "rate:=5.0", "-p", f"steps:={steps}", "-p", f"result_file:={result}"])
+    out, _ = sim.communicate(timeout=120)
+    assert sim.returncode == 0, out
+    got = json.loads(result.read_text())
+    assert got["mode"] == "free" and got["steps"] == steps
+    params, _ = load_file(None)
+    policy = TablePolicy.load(table, expect=params)
+    plant = Plant(params, draw(params, drones, seed, steps=steps))
+    controllers = [DroneController(params, policy) for _ in range(drones)]
+    late = [set(d["straggler_steps"]) for d in got["per_drone"]]
+    for t in range(steps):
+        y = gauge_channel(plant.reading())
+        a = [c.decide(y[i]).charge for i, c in enumerate(controllers)]
+        plant.apply(np.array([0.0 if t in late[i] else a[i] for i in range(drones)]))
+    assert [d["discounted_cost"] for d in got["per_drone"]] == plant.discounted.tolist()
+    assert [d["stragglers"] for d in got["per_drone"]] == [len(s) for s in late]
+    for n in nodes:
+        assert procs.stop(n, signal.SIGTERM) == 0
+
+
+def catches_sigterm(pid: int) -> bool:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+    return False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_nodes_exit_0_on_a_signal_while_starting_and_while_waiting(procs, probe, sig):
+    early = [procs.start([exe(name), "--ros-args", "-r", "__ns:=/early"]) for name in ("sim_node", "belief_node")]
+    # Signalled while still importing: once the entry point catches SIGTERM (before that the
+    # interpreter itself is starting and no Python code can help).
+    probe.wait(lambda: all(catches_sigterm(p.pid) for p in early), 10, "the entry points' signal handlers")
+    assert [procs.stop(p, sig) for p in early] == [0, 0]
+    sim = procs.start([exe("sim_node"), "--ros-args", "-p", "drones:=2", "-p", "namespace_prefix:=/nobody_"])
+    probe.wait(lambda: "sim_node" in probe.node.get_node_names(), 30, "sim_node in the graph")
+    assert procs.stop(sim, sig) == 0

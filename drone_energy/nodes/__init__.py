@@ -32,9 +32,14 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
         interrupted = getattr(node, "on_interrupt", None)
         if interrupted is not None:
             interrupted()
-    except (DroneEnergyError, ValueError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        code = 2
+    except Exception as exc:
+        if not rclpy.ok():
+            pass  # a signal shut the context down while the node was being built: a clean stop
+        elif isinstance(exc, (DroneEnergyError, ValueError)):
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            code = 2
+        else:
+            raise
     finally:
         if node is not None:
             node.destroy_node()
