@@ -15,7 +15,8 @@ and behaves like an ArduCopter seen from a companion computer:
   NAV_TAKEOFF, DO_SET_MODE, COMPONENT_ARM_DISARM, SET_MESSAGE_INTERVAL,
   BATTERY_RESET (42651: param1 mask, param2 percent); SET_MODE (no ACK);
   returning, landing and taking off take configurable durations, and a
-  landing ends disarmed;
+  landing ends disarmed; optionally a charging pad (`pad_rate`) raises the
+  level while landed and disarmed;
 * fault injection: drop the link for N s, garbage bytes, malformed packets,
   NACK a command, delay or swallow an ACK; deny commands for good;
 * optional MAVLink 2 signing: everything sent is signed, unsigned or wrongly
@@ -75,6 +76,7 @@ class EmulatorConfig:
     rtl_duration: float = 3.0  # s flying home before the landing starts
     land_duration: float = 2.0  # s from the landing start to touchdown (then disarmed)
     takeoff_duration: float = 2.0  # s from the takeoff to cruising
+    pad_rate: float = 0.0  # % per s gained while landed and disarmed (a charging pad); 0: none
     deny: dict[int, int] = field(default_factory=dict)  # command -> MAV_RESULT, for good
     signing_key: bytes | None = None
 
@@ -120,6 +122,7 @@ class Emulator:
         self.next_step = math.inf
         self.next_heartbeat = 0.0
         self.steps = 0
+        self.last_advance = time.monotonic()
         # fault injection
         self.drop_until = -math.inf
         self.nacks: dict[int, list[int]] = {}  # command -> results to answer next (one each)
@@ -505,6 +508,9 @@ class Emulator:
 
     def _advance(self, now: float) -> None:
         p = self.cfg.params
+        dt, self.last_advance = now - self.last_advance, now
+        if self.cfg.pad_rate > 0 and not self.airborne and not self.armed:
+            self.level = min(FULL, float(next_level(self.level, self.cfg.pad_rate * dt, 0.0)))
         while self.airborne and now >= self.next_step:
             d = self.rng.normal(p.mean_consumption, p.sd_consumption)
             self.level = float(next_level(self.level, 0.0, d))
@@ -619,6 +625,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--rtl-duration", type=float, default=3.0)
     ap.add_argument("--land-duration", type=float, default=2.0)
     ap.add_argument("--takeoff-duration", type=float, default=2.0)
+    ap.add_argument("--pad-rate", type=float, default=0.0, help="%%/s gained on a charging pad while landed and disarmed")
     ap.add_argument("--deny", action="append", default=[], metavar="CMD[=RESULT]", help="always refuse a command id")
     ap.add_argument(
         "--fault",
@@ -659,7 +666,8 @@ def main(argv: list[str] | None = None) -> int:
         host=args.host, tcp_port=args.tcp, udp_port=args.udp, udp_out=udp_out, seed=args.seed, params=params,
         initial_level=args.initial_level, step_period=args.step_period, start_flying=not args.on_ground,
         stream_rate=args.stream_rate, boot_unknown=args.boot_unknown, rtl_duration=args.rtl_duration,
-        land_duration=args.land_duration, takeoff_duration=args.takeoff_duration, deny=deny, signing_key=key,
+        land_duration=args.land_duration, takeoff_duration=args.takeoff_duration, pad_rate=args.pad_rate, deny=deny,
+        signing_key=key,
     )
     emu = Emulator(cfg)
     try:

@@ -115,6 +115,20 @@ def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until
     assert snap["airborne"] and snap["armed"] and snap["mode"] == "GUIDED"
 
 
+def test_charging_pad_cycle_waits_for_the_autopilots_reading(procs, probe, emulators, wait_until):
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=14, initial_level=30.0, step_period=100.0, pad_rate=15.0)
+    procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}", charge_method="wait", resume="takeoff"))
+    wait_until(lambda: any(m.present for m in probe.battery), timeout=20, what="telemetry")
+    probe.command_until(40.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    wait_until(lambda: "CHARGING" in probe.states, what="CHARGING")
+    wait_until(lambda: probe.states[-1] == "IDLE" and "RESUMING" in probe.states, timeout=20, what="cycle end")
+    snap = emu.snapshot()
+    assert snap["battery_resets"] == [] and emu.commands_of(mav.CMD_BATTERY_RESET) == []  # the pad charged it
+    assert snap["level"] >= 30.0 + 40.0 - 2.0 - 6.0  # target - tolerance - gauge noise (3 sd)
+    assert snap["airborne"]
+
+
 def test_denied_return_is_reported_not_retried(procs, probe, emulators, wait_until):
     port = free_port()
     emu = emulators(tcp_port=port, seed=5, deny={mav.CMD_NAV_RETURN_TO_LAUNCH: mav.RESULT_DENIED})
