@@ -295,6 +295,7 @@ class BagWriter:
             raise BagError(f"{self.path / name}: cannot create ({exc.strerror or exc})") from None
         self._mcap = McapWriter(self._stream, chunk_size=self.chunk_size, compression=self.compression)
         self._mcap.start(profile="ros2", library="drone_energy.bag")
+        self._mcap.add_metadata("ROS_DISTRO", {"ROS_DISTRO": "jazzy"})  # as rosbag2's MCAP plugin writes it
         self._channels = {}
         self._schemas = {}
         self.files.append(FileStats(name))

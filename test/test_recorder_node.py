@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -191,3 +192,29 @@ def test_sigterm_finishes_the_bag(procs, tmp_path, wait_until):
     assert not reader.incomplete
     with RosbagsReader(out) as r:
         assert r.message_count == 0
+
+
+def test_disk_full_mid_recording_exits_1_and_keeps_what_was_flushed(node, procs, tmp_path, wait_until):
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("mounting a small tmpfs needs root")
+    try:
+        out = disk / "bag"
+        rec = start_recorder(procs, out, "min_free_mb:=0", "compression:=none", "topics:=['/drone_0/big']")
+        pub = node.create_publisher(String, "/drone_0/big", RELIABLE)
+        wait_until(lambda: pub.get_subscription_count() > 0, timeout=20, what="recorder subscribed")
+        for i in range(40):  # 40 x 4 KiB, flushed
+            pub.publish(String(data=f"{i:06d}" + "x" * 4096))
+        wait_until(lambda: flushed(out, "/drone_0/big") == 40, timeout=20, what="first messages flushed")
+        i = 40
+        while rec.poll() is None and i < 400:  # then fill the disk
+            pub.publish(String(data=f"{i:06d}" + "x" * 4096))
+            i += 1
+        assert rec.wait(timeout=30) == 1
+        text = rec.stdout.read()
+        assert "recording stopped" in text and "No space left" in text
+        got = [m.data[:6] for _, m in bag.BagReader(out).messages()]
+        assert len(got) >= 40 and got == [f"{k:06d}" for k in range(len(got))]
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)
