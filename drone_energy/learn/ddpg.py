@@ -63,6 +63,8 @@ class Preset:
     reward_scale: float = 10.0  # reward = -cost / reward_scale
     eval_every: int = 500  # episodes
     eval_episodes: int = 1000
+    critic_input_scale: float = 1.0
+    eval_target: bool = False  # also score the target actor at each evaluation
     threads: int = 1
 
     def to_dict(self) -> dict:
@@ -77,7 +79,7 @@ PRESETS = {
     # paper, chosen here: 10 envs in lockstep, one update per step, linear noise decay.
     "paper": Preset(),
     # Tuned for wall-clock on 2 cores: (s, S) output mapping, larger learning rates,
-    # more envs in lockstep, bigger batches.
+    # more envs in lockstep, bigger batches, critic inputs scaled x10 (see CriticNet).
     "fast": Preset(
         mapping="threshold",
         actor_hidden=(64, 64),
@@ -99,6 +101,7 @@ PRESETS = {
         learning_starts=5_000,
         eval_every=256,
         eval_episodes=4000,
+        critic_input_scale=10.0,
     ),
 }
 
@@ -126,12 +129,16 @@ class ActorNet(nn.Module):
 
 
 class CriticNet(nn.Module):
-    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...]) -> None:
+    """Q(obs, u). `input_scale` multiplies the inputs: Q has a step where 100 u_s crosses the
+    belief mean, and resolving it to a % point needs first-layer weights of 100 / input_scale."""
+
+    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...], input_scale: float = 1.0) -> None:
         super().__init__()
         self.body = mlp([n_obs + n_act, *hidden, 1])
+        self.input_scale = input_scale
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        return self.body(torch.cat([obs, act], dim=1))
+        return self.body(self.input_scale * torch.cat([obs, act], dim=1))
 
 
 class ReplayBuffer:
@@ -215,9 +222,9 @@ def train(
     env = BatchEnv(params, obs_mode, preset.mapping)
 
     actor = ActorNet(n_obs, n_act, preset.actor_hidden)
-    critic = CriticNet(n_obs, n_act, preset.critic_hidden)
+    critic = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale)
     actor_target = ActorNet(n_obs, n_act, preset.actor_hidden)
-    critic_target = CriticNet(n_obs, n_act, preset.critic_hidden)
+    critic_target = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale)
     actor_target.load_state_dict(actor.state_dict())
     critic_target.load_state_dict(critic.state_dict())
     actor_opt = torch.optim.Adam(actor.parameters(), lr=preset.actor_lr)
@@ -242,10 +249,15 @@ def train(
 
     def evaluate_now(episodes_done: int) -> None:
         nonlocal best_eval, best_net
-        net = actor.to_numpy()
-        ev = evaluate(params, ActorPolicy(make_actor(net, obs_mode, preset, params)), draws=eval_draws)
-        if best_eval is None or ev.mean < best_eval.mean:
-            best_eval, best_net = ev, net
+        # The online actor, and (eval_target) the Polyak-averaged target actor, which is often steadier.
+        ev = None
+        for candidate in (actor, actor_target) if preset.eval_target else (actor,):
+            net = candidate.to_numpy()
+            e = evaluate(params, ActorPolicy(make_actor(net, obs_mode, preset, params)), draws=eval_draws)
+            if ev is None or e.mean < ev.mean:
+                ev = e
+            if best_eval is None or e.mean < best_eval.mean:
+                best_eval, best_net = e, net
         wall = time.perf_counter() - start
         point = EvalPoint(episodes_done, wall, ev.mean, ev.stderr, best_eval.mean, best_net)
         history.append(point)
