@@ -16,8 +16,8 @@ def test_table2_quick_writes_every_row(tmp_path, capsys):
     assert float(exact["gap_to_exact"]) == 0.0 and abs(float(exact["test_cost"]) - 88.04) < 0.5
     assert rows[0]["paper_cost"] == "245.8" and rows[5]["paper_time_s"] == "1238.5"
     for r in rows[3:7]:
-        assert 0 < float(r["time_s"]) < 30 and r["preset"] == "fast"
-    # even 12 s of training beats the failsafe by far
+        assert float(r["time_s"]) > 0 and r["preset"] == "fast" and r["note"] == "640 episodes"
+    # even 640 episodes of training beat the failsafe by far
     assert float(rows[6]["test_cost"]) < float(rows[8]["test_cost"]) - 20
     text = (tmp_path / "table2.md").read_text()
     assert "--quick" in text and "How our numbers differ" in text

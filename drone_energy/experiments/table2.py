@@ -5,7 +5,7 @@ states, belief means) plus ours (exact fine DP, DDPG on mean and t/T, the
 autopilot failsafe), each with its training or solve time and its test cost on
 the same episodes (common random numbers), with the paired gap to the exact
 optimum. DDPG rows are trained here, with each preset asked for. Writes
-results/table2.md, .csv and .png. `--quick` (CI): short training budgets, the
+results/table2.md, .csv and .png. `--quick` (CI): 640 training episodes per DDPG row, the
 `fast` preset only; its DDPG rows are far from converged and say so.
 """
 
@@ -36,13 +36,13 @@ COLUMNS = [("approach", "approach"), ("preset", "preset"), ("paper time (s)", "p
            ("test cost", "test_cost"), ("SE", "se"), ("gap to exact (paired SE)", "gap"), ("gap %", "gap_percent"),
            ("failures", "failures"), ("critical events", "critical_events"), ("ep. with failure", "episodes_with_failure"),
            ("undiscounted cost", "undiscounted_cost"), ("note", "note")]
-QUICK_BUDGET = 12.0  # s of training per DDPG row in --quick
+QUICK_EPISODES = 640  # training episodes per DDPG row in --quick: seeded, so the same on any load
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("table2", help="the paper's Table 2 (discretization, DDPG) beside ours (results/table2.md)")
     add_config_option(p)
-    p.add_argument("--quick", action="store_true", help=f"CI run: fast preset only, {QUICK_BUDGET:g} s per DDPG row")
+    p.add_argument("--quick", action="store_true", help=f"CI run: fast preset only, {QUICK_EPISODES} episodes per DDPG row")
     p.add_argument("--episodes", type=int, default=3000, help="test episodes (default 3000)")
     p.add_argument("--seed", type=int, default=2024, help="seed of the test draws")
     p.add_argument("--train-seed", type=int, default=0)
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     for name in presets:
         if name not in PRESETS:
             raise ConfigError(f"--presets: unknown preset {name!r} (known: {', '.join(PRESETS)})")
-    budget = QUICK_BUDGET if args.quick else args.budget
+    budget = None if args.quick else args.budget
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     draws = draw(params, args.episodes, args.seed)
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     table = [_row(name, paper, sol.solve_seconds, ev, exact_eval) for name, sol, ev, paper in baselines]
     curves = {}
     for preset_name in presets:
-        preset = preset_with(preset_name)
+        preset = preset_with(preset_name, episodes=QUICK_EPISODES if args.quick else None)
         for mode in ("history", "belief", "mean", "mean_time"):
             print(f"table2: training DDPG {mode} ({preset_name})", flush=True)
             r = train(params, mode, preset, seed=args.train_seed, time_budget=budget)
@@ -163,7 +163,7 @@ def _markdown(args, params, presets, budget, table, exact, exact_eval) -> str:
             f"{', '.join(outside) or 'none'}. Training took {', '.join(str(r['time_s']) + ' s' for r in (h, b, m, mt) if r)} "
             f"(histories, belief states, belief means, mean + t/T) against the paper's 3,422 / 1,955 / 1,239 s.")
     quick_note = ("\n**This is a `--quick` run** (CI): each DDPG row had only "
-                  f"{budget:g} s of training, so its gap says little about what DDPG reaches; "
+                  f"{QUICK_EPISODES} training episodes, so its gap says little about what DDPG reaches; "
                   "the committed results/table2.md is the full run.\n" if args.quick else "")
     dmin = min((r for r in table if r["approach"].startswith("Discretization")), key=lambda r: r["gap_percent"])
     fs = table[-1]
