@@ -276,6 +276,9 @@ def _validate(opts: SwarmOptions) -> None:
         raise ConfigError(f"--mode must be lockstep or free (got {opts.mode!r})")
     if opts.mode == "free" and not opts.rate > 0:
         raise ConfigError(f"--rate must be > 0 (got {opts.rate})")
+    if opts.record_dir and Path(opts.record_dir).exists() and (
+            not Path(opts.record_dir).is_dir() or any(Path(opts.record_dir).iterdir())):
+        raise ConfigError(f"--record-dir {opts.record_dir}: exists and is not an empty directory (bags are never overwritten)")
     for f in opts.faults:
         if f.target == "drone" and not 0 <= f.drone < opts.drones:
             raise ConfigError(f"fault: drone {f.drone} out of range 0..{opts.drones - 1}")
@@ -546,8 +549,6 @@ def _start_belief(sup: Supervisor, first: int, count: int, common: dict, env: di
 
 def _start_recorder(sup: Supervisor, out: str, env: dict) -> Child:
     path = Path(out)
-    if path.exists() and any(path.iterdir()):
-        raise ConfigError(f"--record-dir {out}: exists and is not empty (bags are never overwritten)")
     if path.exists():
         path.rmdir()  # the recorder creates the bag directory itself
     path.parent.mkdir(parents=True, exist_ok=True)

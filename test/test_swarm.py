@@ -144,3 +144,15 @@ def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
     beliefs = [m for _, m in reader.messages(["/drone_0/belief"])]
     assert 0 < len(beliefs) < 300
     assert [int(m.data[0]) for m in beliefs] == list(range(len(beliefs)))  # a clean prefix of the mission
+
+
+def test_bad_options_are_one_line_errors(tmp_path, capsys):
+    from drone_energy.cli import main
+
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "x").write_text("keep me")
+    assert main(["swarm", "--drones", "2", "--record-dir", str(tmp_path / "bag")]) == 2
+    assert "never overwritten" in capsys.readouterr().err
+    assert (tmp_path / "bag" / "x").read_text() == "keep me"
+    assert main(["swarm", "--drones", "0", "--no-record"]) == 2
+    assert main(["swarm", "--drones", "2", "--group", "2", "--restart-drone", "0@3", "--no-record"]) == 2

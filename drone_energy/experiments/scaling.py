@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -51,10 +54,26 @@ def _plan(args: argparse.Namespace) -> list[tuple[int, int]]:
     return rows
 
 
+def _mission(n: int, k: int, args: argparse.Namespace, tmp: Path) -> dict:
+    """One `drone-energy swarm --json` mission in its own process (a fresh rclpy and Fast DDS every row)."""
+    tag = f"n{n}_g{k}"
+    cmd = [sys.executable, "-m", "drone_energy.cli", "swarm", "--json", "--drones", str(n), "--group", str(k),
+           "--policy", args.policy, "--seed", str(args.seed), "--steps", str(args.steps),
+           "--run-dir", str(tmp / tag)]
+    cmd += ["--no-record"] if args.no_record else ["--record-dir", str(tmp / f"bag_{tag}")]
+    if args.config:
+        cmd += ["--config", args.config]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode == 130:
+        raise KeyboardInterrupt
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode == 2 or not lines:
+        raise ConfigError(f"swarm N={n} group={k}: {proc.stderr.strip()[-500:]}")
+    return json.loads(lines[-1])
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
-
-    from drone_energy.swarm import SwarmOptions, run_swarm
 
     plan = _plan(args)
     out = Path(args.out)
@@ -65,11 +84,7 @@ def run(args: argparse.Namespace) -> int:
         bar = tqdm(plan, desc="scaling", unit="mission")
         for n, k in bar:
             bar.set_postfix_str(f"N={n} group={k}")
-            tag = f"n{n}_g{k}"
-            opts = SwarmOptions(drones=n, group=k, policy=args.policy, seed=args.seed, steps=args.steps,
-                                config=args.config, run_dir=str(Path(tmp) / tag),
-                                record_dir=None if args.no_record else str(Path(tmp) / f"bag_{tag}"))
-            s = run_swarm(opts).summary
+            s = _mission(n, k, args, Path(tmp))
             rows.append(_row(s))
             if not s["ok"]:
                 failed.append(f"N={n} group={k}: {'; '.join(s['errors'])[:300]}")
@@ -121,7 +136,8 @@ def _plot(rows: list[dict], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
     for group, marker in ((False, "o-"), (True, "s--")):
-        sel = sorted((r for r in rows if (r["group"] > 1) == group), key=lambda r: r["drones"])
+        sel = sorted((r for r in rows if (r["group"] > 1) == group and r["cost_per_drone"] != ""),
+                     key=lambda r: r["drones"])
         if not sel:
             continue
         n = [r["drones"] for r in sel]
