@@ -144,8 +144,27 @@ class SimNode(Node):
                 out.append(ns)
         return out
 
+    def _report_waiting(self) -> None:
+        """Every 10 s of start-up: what is still missing (a start-up that hangs says why)."""
+        if self.state == "resetting":
+            pending = [ns for ns, f in zip(self.names, self.reset_futures, strict=True) if not f.done()]
+            self.get_logger().info(f"waiting for reset_mission answers from {len(pending)}: {', '.join(pending[:5])}")
+            return
+        missing = self._not_ready()
+        if missing:
+            i = self.names.index(missing[0])
+            self.get_logger().info(
+                f"waiting for {len(missing)} drones, e.g. {missing[0]}: battery_state subscribers "
+                f"{self.battery_pubs[i].get_subscription_count()}/{1 + self.extra_subscribers}, true_level subscribers "
+                f"{self.truth_pubs[i].get_subscription_count()}/{self.extra_subscribers}, belief publishers "
+                f"{self.belief_subs[i].get_publisher_count()}/1, reset service "
+                f"{'ready' if self.reset_clients[i].service_is_ready() else 'not ready'}")
+
     def on_tick(self) -> None:
         now = time.monotonic()
+        if self.state in ("waiting", "resetting") and now - getattr(self, "_told", 0.0) > 10.0:
+            self._told = now
+            self._report_waiting()
         if self.state == "waiting":
             missing = self._not_ready()
             if not missing:
