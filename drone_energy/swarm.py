@@ -228,10 +228,6 @@ def _env(domain: int, discovery_server: str | None, super_client: bool = False) 
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["AMENT_PREFIX_PATH"] = os.pathsep.join(p for p in (sys.prefix, os.environ.get("AMENT_PREFIX_PATH", "")) if p)
     env["PYTHONUNBUFFERED"] = "1"
-    # Loopback UDP only, unless the caller chose otherwise: with Fast DDS's default shared-memory
-    # transport, concurrent runs on one machine collide on /dev/shm port files ("Failed init_port"),
-    # and a 50-drone run lost five participants' discovery; with UDPv4 the same run completed.
-    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     if discovery_server:
         env["ROS_DISCOVERY_SERVER"] = discovery_server
         if super_client:
