@@ -18,10 +18,10 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    rclpy.init(args=argv)
     node = None
     code = 0
     try:
+        rclpy.init(args=argv)  # inside the try: a SIGINT before its handlers are in place is a clean stop too
         node = make()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
