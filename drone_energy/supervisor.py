@@ -103,6 +103,7 @@ class Child:
     peak_rss_mib: float = 0.0
     peak_pss_mib: float = 0.0
     killed: bool = False  # needed SIGKILL
+    sigint_sent: float | None = None  # monotonic time stop_all signalled it
 
     @property
     def pid(self) -> int:
@@ -321,6 +322,7 @@ class Supervisor:
                 time.sleep(self.stagger)
             with contextlib.suppress(ProcessLookupError):
                 c.popen.send_signal(signal.SIGINT)
+                c.sigint_sent = time.monotonic()
         deadline = time.monotonic() + self.grace
         for c in live:
             try:

@@ -62,10 +62,11 @@ def test_stop_all_sends_staggered_sigint(tmp_path, wait_until):
         report = sup.stop_all()
     assert report.killed == []
     assert all(code == 0 for code in report.returncodes.values())
-    times = sorted(float(v) for v in stamps.read_text().split())
-    assert len(times) == 5
-    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
-    assert min(gaps) >= 0.04, gaps  # 50 ms apart, never all at once
+    assert len(stamps.read_text().split()) == 5  # every child got its SIGINT and left on it
+    # When the signals were sent (a loaded machine may delay when each child handles its own).
+    sent = sorted(k.sigint_sent for k in kids)
+    gaps = [b - a for a, b in zip(sent, sent[1:], strict=False)]
+    assert min(gaps) >= 0.045, gaps  # 50 ms apart, never all at once
 
 
 def test_sigkill_after_grace_takes_the_process_group(tmp_path, wait_until):
