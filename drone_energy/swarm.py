@@ -587,14 +587,20 @@ def _restart(sup: Supervisor, monitor: Monitor, drone: int, crashed_at: int, com
     step = int(last["step"]) + 1
     restore = f"{step},{last['mean']!r},{last['variance']!r},{last['charge']!r}"
     args = _ros_args({**common, "mission_start": START_STAMP})
+    # It must not decide before the sim and the monitor (and recorder) hear it, or its decisions go unchecked.
+    readers = 2 + (1 if sup_has(sup, "recorder") else 0)
     argv = [sys.executable, "-m", "drone_energy.nodes.belief_group", "--first", str(drone), "--count", "1",
-            "--prefix", PREFIX, "--restore", restore, *args]
+            "--prefix", PREFIX, "--restore", restore, "--wait-subscribers", str(readers), *args]
     started = time.monotonic()
     child = sup.start(f"belief_{drone}_restarted", argv, env=env)
     sup.wait_until(lambda: monitor.decided(drone, step) or not sim.alive(), 60.0,
                    f"the restarted drone {drone} to decide step {step}", watch=[child])
     return {"drone": drone, "restored_step": step, "recovered": monitor.decided(drone, step),
             "seconds": time.monotonic() - started}
+
+
+def sup_has(sup: Supervisor, name: str) -> bool:
+    return any(c.name == name and c.alive() for c in sup.children)
 
 
 def _stop_order(sup: Supervisor) -> list[Child]:

@@ -45,6 +45,9 @@ def parse(argv: list[str]) -> argparse.Namespace:
                    help="resume one drone from its last published belief (see the module doc)")
     p.add_argument("--crash-after", type=int, metavar="STEP", help="fault injection: SIGKILL this process after "
                    "publishing the decision for STEP")
+    p.add_argument("--wait-subscribers", type=int, default=0, metavar="K",
+                   help="ignore readings until the belief topic has K matched subscribers (a restarted node waits for "
+                        "the sim and the monitor; the sim re-sends the reading)")
     args = p.parse_args(remove_ros_args(argv)[1:])
     if args.count < 1 or args.first < 0:
         p.error("--first must be >= 0 and --count >= 1")
@@ -70,6 +73,17 @@ class CrashingBeliefNode(BeliefNode):
             os.kill(os.getpid(), signal.SIGKILL)
 
 
+class WaitingBeliefNode(BeliefNode):
+    """Drops readings until its `belief` publisher has `wait_subscribers` matched subscribers."""
+
+    wait_subscribers: int = 0
+
+    def on_battery(self, msg) -> None:
+        if self.belief_pub.get_subscription_count() < self.wait_subscribers:
+            return  # not heard yet by everyone who checks the decision; the sim sends the reading again
+        super().on_battery(msg)
+
+
 def restore(node: BeliefNode, step: int, mean: float, var: float, charge: float) -> None:
     """Continue from the belief after step-1; the next reading must be for `step`."""
     if node.steps.start_ns is None:
@@ -87,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         cls = BeliefNode
+        if args.wait_subscribers:
+            cls = type("WaitingBeliefNode", (WaitingBeliefNode,), {"wait_subscribers": args.wait_subscribers})
         if args.crash_after is not None:
             cls = type("CrashingBeliefNode", (CrashingBeliefNode,), {"crash_after": args.crash_after})
         for i in range(args.first, args.first + args.count):
