@@ -30,6 +30,7 @@ INSTALL_REQUIRES = [
 TEST_REQUIRES = [
     "pytest",
     "pytest-timeout",
+    "pytest-rerunfailures",  # multi-process ROS tests: see README "Tests"
     "ruff",
     "onnxruntime",
     "rosbags",
