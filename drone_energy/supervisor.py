@@ -75,6 +75,20 @@ class ProcStats:
     pss_mib: float
 
 
+def pid_alive(pid: int) -> bool:
+    """True while `pid` runs; a zombie (exited, not yet reaped) counts as gone."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ", 1)[1][0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def proc_stats(pid: int) -> ProcStats | None:
     """CPU and memory of a live process (None if it is gone)."""
     try:

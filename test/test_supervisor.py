@@ -13,22 +13,13 @@ import sys
 import textwrap
 from pathlib import Path
 
-from drone_energy.supervisor import SHM_DIR, Supervisor, _bases_in_use, _shm_base, start_discovery_server
+from drone_energy.supervisor import SHM_DIR, Supervisor, _bases_in_use, _shm_base, pid_alive, start_discovery_server
 
 HERE = Path(__file__).resolve().parent
 PARTICIPANT = str(HERE / "rclpy_participant.py")
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # A zombie is dead for our purpose (its parent has not reaped it yet).
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split(") ", 1)[1][0] != "Z"
-    except (OSError, IndexError):
-        return False
+_pid_alive = pid_alive
 
 
 SIGINT_CHILD = textwrap.dedent("""

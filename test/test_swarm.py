@@ -7,26 +7,18 @@ runner is a child process, so the tests can interrupt and kill it.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
 from drone_energy import bag
+from drone_energy.supervisor import pid_alive
 
 CLI = [sys.executable, "-m", "drone_energy.cli", "swarm"]
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split(") ", 1)[1][0] != "Z"
-    except (OSError, IndexError):
-        return False
+_pid_alive = pid_alive
 
 
 def _children(run: Path) -> dict[int, str]:
