@@ -32,6 +32,7 @@
     extra_subscribers: 0
     # write the mission result as JSON here (empty: print only)
     result_file: ''
+    ack_timeout: 3.0
     # cells in series of the simulated pack (voltage field)
     ocv_cells: 4
     # open-circuit-voltage curve: charge points (%)

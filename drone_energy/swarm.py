@@ -104,6 +104,7 @@ class Monitor:
         from sensor_msgs.msg import BatteryState
         from std_msgs.msg import Float64MultiArray
 
+        from msg_adapters.qos import SIM_BATTERY_QOS, TRUTH_QOS
         from msg_adapters.runtime import parse_belief, parse_true_level
 
         self._rclpy = rclpy
@@ -126,12 +127,15 @@ class Monitor:
         for i in range(n):
             ns = f"{PREFIX}{i}"
             self.node.create_subscription(Float64MultiArray, f"{ns}/belief", partial(self._on_belief, i), deep)
-            self.node.create_subscription(Float64MultiArray, f"{ns}/true_level", partial(self._on_truth, i), deep)
+            # transient local: the sim's first true_level reaches us even if we match its writer late
+            self.node.create_subscription(Float64MultiArray, f"{ns}/true_level", partial(self._on_truth, i),
+                                          QoSProfile(depth=1000, durability=TRUTH_QOS.durability))
             self.node.create_subscription(BatteryState, f"{ns}/battery_state", partial(self._on_battery, i),
                                           qos_profile_sensor_data)
             if announce:
-                self.announcers.append(self.node.create_publisher(BatteryState, f"{ns}/battery_state", 10))
-                self.announcers.append(self.node.create_publisher(Float64MultiArray, f"{ns}/true_level", 50))
+                # the sim's own QoS, so the recorder subscribes exactly as it would to the sim
+                self.announcers.append(self.node.create_publisher(BatteryState, f"{ns}/battery_state", SIM_BATTERY_QOS))
+                self.announcers.append(self.node.create_publisher(Float64MultiArray, f"{ns}/true_level", TRUTH_QOS))
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, name="swarm-monitor", daemon=True)

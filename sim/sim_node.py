@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -47,6 +48,7 @@ from msg_adapters.battery import (
     fraction_to_percent,
     gauge_fraction,
 )
+from msg_adapters.qos import SIM_BATTERY_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, true_level_msg
 
 PARAMETERS: tuple[tuple[str, object, str], ...] = (
@@ -66,6 +68,8 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's battery_state "
                              "and true_level must have matched before step 0"),
     ("result_file", "", "write the mission result as JSON here (empty: print only)"),
+    ("ack_timeout", 3.0, "at the end, seconds to wait until every reliable subscriber (a recorder) has acknowledged "
+                         "the last true_level and battery_state (exiting drops unacknowledged samples)"),
     ("ocv_cells", DEFAULT_CELLS, "cells in series of the simulated pack (voltage field)"),
     ("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%)"),
     ("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell"),
@@ -96,11 +100,12 @@ class SimNode(Node):
         self.step_timeout = float(get("step_timeout"))
         self.resend_after = float(get("resend_after"))
         self.result_file = get("result_file")
+        self.ack_timeout = float(get("ack_timeout"))
         prefix = get("namespace_prefix")
         self.names = [f"{prefix}{i}" for i in range(self.n)]
 
-        self.battery_pubs = [self.create_publisher(BatteryState, f"{ns}/battery_state", 10) for ns in self.names]
-        self.truth_pubs = [self.create_publisher(Float64MultiArray, f"{ns}/true_level", 50) for ns in self.names]
+        self.battery_pubs = [self.create_publisher(BatteryState, f"{ns}/battery_state", SIM_BATTERY_QOS) for ns in self.names]
+        self.truth_pubs = [self.create_publisher(Float64MultiArray, f"{ns}/true_level", TRUTH_QOS) for ns in self.names]
         self.belief_subs = [
             self.create_subscription(Float64MultiArray, f"{ns}/belief", lambda m, i=i: self.on_belief(i, m), 50)
             for i, ns in enumerate(self.names)
@@ -272,7 +277,21 @@ class SimNode(Node):
         else:
             self._publish_step()
 
+    def _unacked_after_waiting(self) -> list[str]:
+        """Block until every reliable reader has acknowledged our samples; the topics still unacknowledged."""
+        deadline = time.monotonic() + self.ack_timeout
+        late = []
+        for pub in [*self.truth_pubs, *self.battery_pubs]:
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                late.append(pub.topic_name)
+        return late
+
     def _finish(self) -> None:
+        late = self._unacked_after_waiting()
+        if late:
+            self.get_logger().warn(f"{len(late)} topics not acknowledged after {self.ack_timeout} s, e.g. {late[0]}: "
+                                   "a subscriber may miss the last messages")
         p = self.plant
         drones = [
             {"drone": ns, "discounted_cost": float(p.discounted[i]), "undiscounted_cost": float(p.undiscounted[i]),

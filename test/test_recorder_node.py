@@ -13,15 +13,17 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import BatteryState
-from std_msgs.msg import Float32, String
+from std_msgs.msg import Float32, Float64MultiArray, String
 
 from drone_energy import bag
 from drone_energy.nodes.recorder_node import matches
+from msg_adapters.qos import SIM_BATTERY_QOS, TRUTH_QOS
+from msg_adapters.runtime import true_level_msg
 
 RECORDER = str(Path(sys.prefix) / "bin" / "recorder_node")
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -170,6 +172,41 @@ def test_kill_9_keeps_everything_up_to_the_last_flushed_chunk(node, procs, tmp_p
     bag.recover(out)
     with RosbagsReader(out) as r:
         assert [TYPESTORE.deserialize_cdr(raw, c.msgtype).data for c, _, raw in r.messages()] == values
+
+
+@pytest.mark.parametrize("expect", [True, False], ids=["expected-topics", "graph-discovered"])
+def test_sim_topics_sent_before_the_recorder_matched_are_recorded(expect, node, procs, tmp_path, wait_until):
+    """The sim's topics keep history (msg_adapters.qos): a recorder that matches late still gets step 0.
+
+    This is the strongest form of the late-match race: every message is published before the
+    recorder even exists. A volatile reader would record none of them.
+    """
+    truth = "/drone_0/true_level"
+    gauge = "/drone_0/battery_state"
+    pub_truth = node.create_publisher(Float64MultiArray, truth, TRUTH_QOS)
+    pub_gauge = node.create_publisher(BatteryState, gauge, SIM_BATTERY_QOS)
+    for i in range(5):
+        pub_truth.publish(true_level_msg(i, 90.0 - i, 89.0 - i, 0.5))
+        pub_gauge.publish(reading(0, i))
+    out = tmp_path / "late"
+    params = ["expect_drones:=1", "topics:=['/drone_*/true_level', '/drone_*/battery_state']"] if expect else \
+        ["topics:=['/drone_*/true_level', '/drone_*/battery_state']"]
+    start_recorder(procs, out, *params)
+    wait_until(lambda: flushed(out, truth) == 5 and flushed(out, gauge) == 5, timeout=30,
+               what="the 5 messages sent before the recorder started")
+    steps = [m.data[0] for _, m in bag.BagReader(out).messages([truth])]  # field 0 of true_level is the step
+    assert steps == [0.0, 1.0, 2.0, 3.0, 4.0]
+
+
+def test_expected_topic_with_a_best_effort_volatile_publisher_is_recorded(node, procs, tmp_path, wait_until):
+    """A MAVROS-style gauge (best effort, volatile) is not what expect_drones guessed: re-subscribed, recorded."""
+    out = tmp_path / "mavros_like"
+    start_recorder(procs, out, "expect_drones:=1", "topics:=['/drone_*/battery_state']")
+    pub = node.create_publisher(BatteryState, "/drone_0/battery_state", qos_profile_sensor_data)
+    wait_until(lambda: pub.get_subscription_count() > 0, timeout=20, what="recorder re-subscribed best effort")
+    for i in range(20):
+        pub.publish(reading(0, i))
+    wait_until(lambda: flushed(out, "/drone_0/battery_state") > 0, timeout=20, what="best-effort readings recorded")
 
 
 def test_bad_output_fails_at_start(procs, tmp_path):

@@ -19,6 +19,7 @@ import json
 import os
 import sys
 import time
+from collections import Counter
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from drone_energy import bag
+from msg_adapters.qos import SIM_TOPIC_QOS
 
 DEFAULT_TOPICS = [
     "/drone_*/battery_state",
@@ -107,6 +109,27 @@ def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
     )
 
 
+def expected_qos(topic: str, depth: int) -> QoSProfile:
+    """Before any publisher is seen: the QoS the runtime offers on this topic (msg_adapters.qos).
+
+    Guessing right matters: the sim's topics keep history, and only a transient-local reader
+    gets the samples sent before it matched (a mission's first message). A wrong guess is
+    repaired when the publishers appear (`poll`).
+    """
+    offered = SIM_TOPIC_QOS.get(topic.rsplit("/", 1)[-1])
+    return subscription_qos([offered] if offered else [], depth)
+
+
+def compatible(sub: QoSProfile, offered: QoSProfile) -> bool:
+    """DDS request/offer rules for the two policies we vary."""
+    return not ((sub.reliability == ReliabilityPolicy.RELIABLE and offered.reliability == ReliabilityPolicy.BEST_EFFORT)
+                or (sub.durability == DurabilityPolicy.TRANSIENT_LOCAL and offered.durability == DurabilityPolicy.VOLATILE))
+
+
+def qos_name(qos: QoSProfile) -> str:
+    return f"{qos.reliability.name.lower()}, {qos.durability.name.lower()}"
+
+
 def matches(topic: str, include: list[str], exclude: list[str]) -> bool:
     return any(fnmatch.fnmatchcase(topic, p) for p in include if p) and not any(
         fnmatch.fnmatchcase(topic, p) for p in exclude if p
@@ -139,7 +162,9 @@ class RecorderNode(Node):
         self.subs: dict[str, object] = {}
         self.expected: dict[str, str] = {}  # topic -> type, subscribed reliable before a publisher was seen
         self.types: dict[str, str] = {}  # topic -> type of every subscription
+        self.qos: dict[str, QoSProfile] = {}  # topic -> QoS of its subscription
         self.matched: set[str] = set()  # subscriptions with at least one matched publisher
+        self.received: Counter[str] = Counter()  # messages per topic
         status = str(get("status_file").value)
         self.status_file = Path(status) if status else None
         prefix = str(get("namespace_prefix").value)
@@ -148,7 +173,7 @@ class RecorderNode(Node):
             msgtype = RUNTIME_TOPICS.get(topic.rsplit("/", 1)[-1], "diagnostic_msgs/msg/DiagnosticArray")
             if matches(topic, self.include, self.exclude):
                 self.expected[topic] = msgtype
-                self._subscribe(topic, msgtype, subscription_qos([], self.depth))
+                self._subscribe(topic, msgtype, expected_qos(topic, self.depth))
         self.create_timer(float(get("poll_period").value), self.poll)
         self.create_timer(float(get("flush_period").value), self.flush)
         self.get_logger().info(f"recording {', '.join(self.include)} into {self.writer.path}")
@@ -156,6 +181,7 @@ class RecorderNode(Node):
 
     def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
         self.types[topic] = msgtype
+        self.qos[topic] = qos
         self.subs[topic] = self.create_subscription(
             message_class(msgtype), topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True
         )
@@ -169,14 +195,23 @@ class RecorderNode(Node):
         """Subscribe to matching topics that have a publisher and are not recorded yet."""
         for topic, msgtype in list(self.expected.items()):
             infos = self.get_publishers_info_by_topic(topic)
-            if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
-                # a reliable subscription never matches a best-effort publisher: re-subscribe best effort
+            if not infos:
+                continue
+            del self.expected[topic]
+            offered = [i.qos_profile for i in infos]
+            current, best = self.qos[topic], subscription_qos(offered, self.depth)
+            if not all(compatible(current, p) for p in offered):
+                # an incompatible subscription has matched no one, so it has received nothing
                 self.destroy_subscription(self.subs[topic])
-                self._subscribe(topic, msgtype, subscription_qos([i.qos_profile for i in infos], self.depth))
-                del self.expected[topic]
-                self.get_logger().info(f"{topic}: best-effort publisher, re-subscribed best effort")
-            elif infos:
-                del self.expected[topic]
+                self._subscribe(topic, msgtype, best)
+                self.get_logger().info(f"{topic}: re-subscribed for the offered QoS ({qos_name(best)})")
+            elif best.durability != current.durability and not self.received[topic]:
+                # Volatile, but every publisher keeps history: a transient-local reader gets what was sent
+                # before it matched. Nothing arrived yet, so nothing can be recorded twice (callbacks run on
+                # this thread: the old subscription delivers nothing after it is destroyed).
+                self.destroy_subscription(self.subs[topic])
+                self._subscribe(topic, msgtype, best)
+                self.get_logger().info(f"{topic}: re-subscribed transient local")
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs or not types or not matches(topic, self.include, self.exclude):
                 continue
@@ -219,6 +254,7 @@ class RecorderNode(Node):
             if topic not in self.writer.topics:  # an expected topic's first message
                 self._declare(topic, self.types[topic])
             self.writer.write(topic, data, now, int(sent))
+            self.received[topic] += 1
         except bag.BagError as exc:
             self.fail(str(exc))
 
