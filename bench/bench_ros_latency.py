@@ -95,6 +95,8 @@ def latency(qos: str, readings: int, rate: float, warmup: int = 100) -> dict:
                 ex.spin_once(timeout_sec=0.05)  # wakes when the command arrives: no busy wait
             if len(got) < want:
                 lost += 1
+                if lost > max(50, total // 10):  # a wedged link: say so instead of waiting 0.5 s per reading
+                    raise RuntimeError(f"{qos}: {lost} of {i + 1} readings got no command within 0.5 s")
                 continue
             if i >= warmup:
                 samples.append(got[-1] - t0)
@@ -164,6 +166,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     sys.stdout.reconfigure(line_buffering=True)
+    # Killed (SIGTERM, e.g. by `timeout`): unwind through the finally blocks, which stop the belief_node child.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     domain, _lock = claim_domain()
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

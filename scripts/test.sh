@@ -8,4 +8,4 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 .venv/bin/ruff check .
 # Multi-process ROS tests can lose a race on a loaded machine: a failing test is re-run
 # up to twice and the summary counts the reruns (a deterministic failure still fails).
-.venv/bin/python -m pytest -q --reruns 2 "$@"
+.venv/bin/python -m pytest -q -rfER --reruns 2 "$@"

@@ -287,7 +287,8 @@ def test_nodes_exit_0_on_a_signal_while_starting_and_while_waiting(procs, probe,
     # Signalled while still importing: once the entry point catches SIGTERM (before that the
     # interpreter itself is starting and no Python code can help).
     probe.wait(lambda: all(catches_sigterm(p.pid) for p in early), 10, "the entry points' signal handlers")
-    assert [procs.stop(p, sig) for p in early] == [0, 0]
+    codes = [procs.stop(p, sig) for p in early]
+    assert codes == [0, 0], [p.stdout.read() for p in early]
     sim = procs.start([exe("sim_node"), "--ros-args", "-p", "drones:=2", "-p", "namespace_prefix:=/nobody_"])
     probe.wait(lambda: "sim_node" in probe.node.get_node_names(), 30, "sim_node in the graph")
     assert procs.stop(sim, sig) == 0

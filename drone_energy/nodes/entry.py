@@ -26,6 +26,12 @@ def run(module: str) -> int:
     previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         mod = importlib.import_module(module)
+    except BaseException:
+        # Our SystemExit can surface as another error when it interrupts a C extension's init
+        # (e.g. SystemError "... raised unreported exception"): after a stop request, still a clean stop.
+        if _stopped:
+            return 0
+        raise
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
