@@ -56,6 +56,10 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
 )
 
 
+#: The watchdog never re-arms for less than this (a deadline just passed is handled on the next wake-up).
+WATCHDOG_MIN_WAIT_NS = 1_000_000
+
+
 class BeliefNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("belief_node", **kwargs)
@@ -91,8 +95,12 @@ class BeliefNode(Node):
         self.create_subscription(BatteryState, "battery_state", self.on_battery, qos)
         self.create_service(Trigger, "reset_mission", self.on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(min(0.05, period / 4), self.on_watchdog, clock=steady)
+        # One-shot style: armed to the current step's deadline after every decision, so the executor does
+        # not wake up between readings (a polling watchdog put its wake-ups into the reading-to-command tail).
+        self.watchdog = self.create_timer(period, self.on_watchdog, clock=steady)
+        self.watchdog.cancel()
         self.create_timer(float(get("diagnostics_period")), self.publish_diagnostics, clock=steady)
+        self._arm_watchdog(self.get_clock().now().nanoseconds)  # a fixed mission_start has deadlines already
         self.get_logger().info(
             f"policy {self.policy.name}, step_period {period} s, battery_qos {qos_name}; waiting for battery_state"
         )
@@ -111,8 +119,19 @@ class BeliefNode(Node):
     # ------------------------------------------------------------ callbacks
 
     def on_battery(self, msg: BatteryState) -> None:
-        for d in self.process(msg, self.get_clock().now().nanoseconds):
+        now = self.get_clock().now().nanoseconds
+        for d in self.process(msg, now):
             self.publish_decision(d)
+        self._arm_watchdog(now)
+
+    def _arm_watchdog(self, now_ns: int) -> None:
+        """Wake at the deadline of the step we wait for (none before the step clock has a start)."""
+        deadline = self.steps.deadline_ns(self.controller.step, self.miss_after) if self.miss_after > 0 else None
+        if deadline is None:
+            self.watchdog.cancel()
+            return
+        self.watchdog.timer_period_ns = max(WATCHDOG_MIN_WAIT_NS, deadline - now_ns)
+        self.watchdog.reset()
 
     def process(self, msg: BatteryState, now_ns: int) -> list[Decision]:
         """The callback's computation: adapt, validate, step; the decisions to publish, in order."""
@@ -140,21 +159,21 @@ class BeliefNode(Node):
         self.belief_pub.publish(belief_msg(d))
 
     def on_watchdog(self) -> None:
-        if self.miss_after <= 0:
-            return
         now = self.get_clock().now().nanoseconds
         for _ in range(self.steps.max_gap):
             deadline = self.steps.deadline_ns(self.controller.step, self.miss_after)
             if deadline is None or now < deadline:
-                return
+                break
             self.missed_steps += 1
             self.publish_decision(self.controller.decide(None))
+        self._arm_watchdog(now)
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         was = self.controller.step
         self.controller.reset()
         self.steps.reset()
         self._reset_counters()
+        self._arm_watchdog(self.get_clock().now().nanoseconds)
         response.success = True
         response.message = f"mission reset (was at step {was}); the next reading is step 0"
         self.get_logger().info(response.message)
