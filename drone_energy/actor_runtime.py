@@ -146,6 +146,29 @@ def charge_from_output(mapping: str, mean: np.ndarray, u: np.ndarray) -> np.ndar
     return clip_action(mean, raw_charge(mapping, mean, u[..., 0], u[..., -1]))
 
 
+def output_for_charge(mapping: str, mean: np.ndarray, charge: np.ndarray) -> np.ndarray:
+    """A network output u (N, k) that `charge_from_output` maps to `charge` (e.g. a recorded one).
+
+    Every component is the level after the charge, (mean + charge) / 100, nudged by a few ulps
+    so that the comparison with the mean comes out right in floating point: `target` charges
+    100 u - mean, exactly 0 when that is <= 0; `threshold` charges iff mean < 100 u_s, up to
+    100 u_S. Not every charge has one: with mean < 0 both mappings charge at least -mean (u is
+    clipped to [0, 1]); callers check the round trip.
+    """
+    if mapping not in ACTION_MAPPINGS:
+        raise ValueError(f"action mapping {mapping!r}: expected one of {', '.join(ACTION_MAPPINGS)}")
+    mean = np.asarray(mean, dtype=float)
+    charge = np.asarray(charge, dtype=float)
+    level = np.clip((mean + charge) / FULL, 0.0, 1.0)
+    for _ in range(4):  # one or two ulps suffice; bounded, not a search
+        low = (charge <= 0) & (FULL * level > mean) & (level > 0)  # must not charge
+        high = (charge > 0) & (FULL * level <= mean) & (level < 1)  # must charge
+        if not (low.any() or high.any()):
+            break
+        level = np.where(low, np.nextafter(level, -np.inf), np.where(high, np.nextafter(level, np.inf), level))
+    return np.repeat(level[..., None], ACTION_MAPPINGS[mapping], axis=-1)
+
+
 # ------------------------------------------------------------------ the network
 
 

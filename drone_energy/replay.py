@@ -119,21 +119,39 @@ def _resync(params: ModelParams, prev: dict[str, float], step: int) -> tuple[flo
     return mean, prev["variance"] + params.sd_consumption**2 * gap, 0.0 if gap else prev["charge"]
 
 
+def step_costs(m: Mission, params: ModelParams) -> tuple[np.ndarray, np.ndarray]:
+    """Per recorded step (the order of m.beliefs): the cost recorded with the ground truth, and
+    `model.step_cost` on the recorded level x_t, charge a_t and consumption D_t = x_t + a_t - x_{t+1}.
+
+    The second is NaN where D_t cannot be recovered (no next level, or a level floored at 0);
+    both are NaN where no ground truth was recorded.
+    """
+    truth = {int(t["step"]): t for t in m.truth}
+    recorded = np.full(m.steps, math.nan)
+    model = np.full(m.steps, math.nan)
+    for i, b in enumerate(m.beliefs):
+        s = int(b["step"])
+        t, nxt = truth.get(s), truth.get(s + 1)
+        if t is None:
+            continue
+        recorded[i] = t["cost"]
+        if nxt is not None and nxt["level"] > 0:
+            x, a = t["level"], b["charge"]
+            model[i] = float(step_cost(params, x, a, x + a - nxt["level"]))
+    return recorded, model
+
+
 def _cost(m: Mission, params: ModelParams, res: MissionResult) -> None:
     truth = {int(t["step"]): t for t in m.truth}
-    charges = {int(b["step"]): b["charge"] for b in m.beliefs}
     res.cost = float(sum(params.discount**s * t["cost"] for s, t in truth.items()))
-    for s, t in truth.items():
-        nxt = truth.get(s + 1)
-        if nxt is None or s not in charges or nxt["level"] <= 0:
+    recorded, model = step_costs(m, params)
+    for b, want, got in zip(m.beliefs, model, recorded, strict=True):
+        if math.isnan(want):
             continue  # the consumption of this step is not recoverable from the levels
-        x, a = t["level"], charges[s]
-        d = x + a - nxt["level"]
         res.cost_steps += 1
-        want = float(step_cost(params, x, a, d))
-        if abs(want - t["cost"]) > 1e-6 * max(1.0, abs(t["cost"])):
+        if abs(want - got) > 1e-6 * max(1.0, abs(got)):
             res.cost_mismatches += 1
-            res.note(f"step {s}: recorded cost {t['cost']!r}, step_cost on the recorded levels {want!r}")
+            res.note(f"step {int(b['step'])}: recorded cost {got!r}, step_cost on the recorded levels {want!r}")
 
 
 def replay(logs: dict[str, DroneLog], params: ModelParams, policy: Policy, silence_steps: int = 5,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from drone_energy.actor_runtime import OBS_MODES
@@ -24,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, help="torch threads (default: the preset's, 1)")
     p.add_argument("--out", metavar="DIR", help="artifact directory (default runs/OBS-PRESET)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--seed-from-bag", nargs="+", metavar="BAG",
+                   help="preload the replay buffer with the drone missions recorded in these bags")
     add_config_option(p)
     p.set_defaults(func=run)
 
@@ -42,16 +45,26 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--threads must be >= 1 (got {args.threads})")
     preset = preset_with(args.preset, episodes=args.episodes, threads=args.threads)
     out = Path(args.out or f"runs/{args.obs}-{args.preset}")
+    seed_episodes, extra = None, {"preset_name": args.preset}
+    if args.seed_from_bag:
+        from drone_energy.learn.bag_seed import describe, seeding_from_bags
+
+        seeding = seeding_from_bags(args.seed_from_bag, params, args.obs, preset.mapping)
+        print(describe(seeding), file=sys.stderr)
+        seed_episodes = seeding.episodes
+        extra["training_seed_bags"] = {"bags": list(args.seed_from_bag), "missions": seeding.used,
+                                       "skipped": seeding.skipped}
     result = train(params, args.obs, preset, seed=args.seed, time_budget=args.time_budget,
-                   progress=not args.no_progress)
-    export_actor(result.actor, out, extra={"preset_name": args.preset})
+                   progress=not args.no_progress, seed_episodes=seed_episodes)
+    export_actor(result.actor, out, extra=extra)
     write_log(out / LOG, result.log_rows)
     optimum = _optimum_on_eval_draws(params, options, preset, args.seed)
     plot_curve(out / CURVE, result.log_rows, optimum, f"DDPG {args.obs} ({args.preset}), seed {args.seed}")
     summary = {"out": str(out), "obs": args.obs, "preset": args.preset, "episodes": result.episodes,
                "train_seconds": round(result.train_seconds, 2), "eval_cost": round(result.best.mean, 4),
                "eval_se": round(result.best.stderr, 4), "dp_on_eval_draws": round(optimum, 4),
-               "gap_percent": round(100 * (result.best.mean - optimum) / optimum, 3)}
+               "gap_percent": round(100 * (result.best.mean - optimum) / optimum, 3),
+               "seeded_transitions": result.actor.manifest["training"]["seeded_transitions"]}
     print(json.dumps(summary))
     return 0
 

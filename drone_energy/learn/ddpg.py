@@ -33,7 +33,7 @@ from tqdm import tqdm
 from drone_energy.actor_runtime import ACTION_MAPPINGS, Actor, ActorPolicy, Network, obs_size
 from drone_energy.evaluate import Evaluation, draw, evaluate
 from drone_energy.learn.env import BatchEnv
-from drone_energy.model import ModelParams
+from drone_energy.model import FULL, ModelParams
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,7 @@ class Preset:
     eval_every: int = 500  # episodes
     eval_episodes: int = 1000
     critic_input_scale: float = 1.0
+    critic_relative: bool = False  # the critic also sees u - xhat/100 (see CriticNet)
     eval_target: bool = False  # also score the target actor at each evaluation
     threads: int = 1
 
@@ -130,21 +131,29 @@ class ActorNet(nn.Module):
 
 class CriticNet(nn.Module):
     """Q(obs, u). `input_scale` multiplies the inputs: Q has a step where 100 u_s crosses the
-    belief mean, and resolving it to a % point needs first-layer weights of 100 / input_scale."""
+    belief mean, and resolving it to a % point needs first-layer weights of 100 / input_scale.
 
-    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...], input_scale: float = 1.0) -> None:
+    `relative`: the critic also sees u - ref, ref = xhat/100 (the belief mean the action mapping
+    compares u with), so that step sits at 0 of an input for every state, not on a
+    state-dependent line; the actor's gradient still flows through u."""
+
+    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...], input_scale: float = 1.0,
+                 relative: bool = False) -> None:
         super().__init__()
-        self.body = mlp([n_obs + n_act, *hidden, 1])
+        self.body = mlp([n_obs + n_act * (2 if relative else 1), *hidden, 1])
         self.input_scale = input_scale
+        self.relative = relative
 
-    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        return self.body(self.input_scale * torch.cat([obs, act], dim=1))
+    def forward(self, obs: torch.Tensor, act: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
+        parts = [obs, act, act - ref] if self.relative else [obs, act]
+        return self.body(self.input_scale * torch.cat(parts, dim=1))
 
 
 class ReplayBuffer:
-    """Fixed-size ring buffer of (obs, act, return, next_obs, discount) as float32 tensors.
+    """Fixed-size ring buffer of (obs, act, return, next_obs, discount, ref, next_ref) as float32 tensors.
 
-    `discount` multiplies Q(next_obs): gamma^n for an n-step return, 0 at the end of an episode.
+    `discount` multiplies Q(next_obs): gamma^n for an n-step return, 0 at the end of an episode;
+    `ref`, `next_ref`: xhat/100 at obs and next_obs (the critic's reference, see CriticNet).
     """
 
     def __init__(self, size: int, n_obs: int, n_act: int, generator: torch.Generator) -> None:
@@ -154,9 +163,11 @@ class ReplayBuffer:
         self.rew = torch.zeros(size, 1)
         self.next_obs = torch.zeros(size, n_obs)
         self.discount = torch.zeros(size, 1)
+        self.ref = torch.zeros(size, 1)
+        self.next_ref = torch.zeros(size, 1)
         self.generator = generator
 
-    def add(self, obs, act, rew, next_obs, discount: float) -> None:
+    def add(self, obs, act, rew, next_obs, discount: float, ref, next_ref) -> None:
         k = obs.shape[0]
         idx = (self.i + torch.arange(k)) % self.size
         self.obs[idx] = torch.as_tensor(obs, dtype=torch.float32)
@@ -164,12 +175,15 @@ class ReplayBuffer:
         self.rew[idx, 0] = torch.as_tensor(rew, dtype=torch.float32)
         self.next_obs[idx] = torch.as_tensor(next_obs, dtype=torch.float32)
         self.discount[idx, 0] = float(discount)
+        self.ref[idx, 0] = torch.as_tensor(ref, dtype=torch.float32)
+        self.next_ref[idx, 0] = torch.as_tensor(next_ref, dtype=torch.float32)
         self.i = (self.i + k) % self.size
         self.n = min(self.n + k, self.size)
 
     def sample(self, batch: int):
         idx = torch.randint(0, self.n, (batch,), generator=self.generator)
-        return self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.discount[idx]
+        return (self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.discount[idx],
+                self.ref[idx], self.next_ref[idx])
 
 
 @dataclass
@@ -201,6 +215,34 @@ def make_actor(net: Network, obs_mode: str, preset: Preset, params: ModelParams,
     return Actor(net, obs_mode, preset.mapping, params, {"training": info or {}})
 
 
+def store(rb: ReplayBuffer, past: list, t: int, done: bool, next_obs, next_ref, preset: Preset) -> None:
+    """Add the transitions complete after step t: from step t-n+1 (at the end, all the pending ones).
+
+    `past[s]` = (obs, u, reward, ref) of step s; `next_obs`, `next_ref` are those of step t+1.
+    """
+    n = preset.n_step
+    complete = range(max(0, t - n + 1), t + 1) if done else [t - n + 1] if t >= n - 1 else []
+    for s in complete:
+        ret = sum(preset.gamma**k * past[s + k][2] for k in range(t - s + 1))
+        rb.add(past[s][0], past[s][1], ret, past[s][0] if done else next_obs, 0.0 if done else preset.gamma**n,
+               past[s][3], past[s][3] if done else next_ref)
+
+
+def preload(rb: ReplayBuffer, episodes: list, preset: Preset) -> int:
+    """Store recorded episodes (`bag_seed.Episodes`) as the loop stores flown ones; returns transitions added."""
+    before = rb.n
+    for ep in episodes:
+        past: list = []
+        L = ep.cost.shape[1]
+        for t in range(L):
+            past.append((ep.obs[:, t], ep.u[:, t], -ep.cost[:, t] / preset.reward_scale, ep.ref[:, t]))
+            if t == L - 1 and not ep.complete:
+                break  # a truncated mission: no next observation, its pending transitions are dropped
+            done = t == L - 1
+            store(rb, past, t, done, None if done else ep.obs[:, t + 1], None if done else ep.ref[:, t + 1], preset)
+    return rb.n - before
+
+
 def train(
     params: ModelParams,
     obs_mode: str,
@@ -209,8 +251,13 @@ def train(
     time_budget: float | None = None,
     on_eval: Callable[[EvalPoint], None] | None = None,
     progress: bool = True,
+    seed_episodes: list | None = None,
 ) -> TrainResult:
-    """Train one actor; returns the best checkpoint by evaluation cost."""
+    """Train one actor; returns the best checkpoint by evaluation cost.
+
+    `seed_episodes` (`bag_seed.Episodes`, e.g. from recorded missions) are stored in the replay
+    buffer before the first step; they count towards `learning_starts`.
+    """
     # --- setup: seeds, threads, networks, optimizers -----------------------------
     torch.set_num_threads(preset.threads)
     torch.manual_seed(seed)
@@ -222,18 +269,19 @@ def train(
     env = BatchEnv(params, obs_mode, preset.mapping)
 
     actor = ActorNet(n_obs, n_act, preset.actor_hidden)
-    critic = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale)
+    critic = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale, preset.critic_relative)
     actor_target = ActorNet(n_obs, n_act, preset.actor_hidden)
-    critic_target = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale)
+    critic_target = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale, preset.critic_relative)
     actor_target.load_state_dict(actor.state_dict())
     critic_target.load_state_dict(critic.state_dict())
     actor_opt = torch.optim.Adam(actor.parameters(), lr=preset.actor_lr)
     critic_opt = torch.optim.Adam(critic.parameters(), lr=preset.critic_lr)
     rb = ReplayBuffer(preset.buffer_size, n_obs, n_act, gen)
+    seeded = preload(rb, seed_episodes or [], preset)
 
     # Evaluation draws are fixed for the whole run: every checkpoint sees the same episodes.
     eval_draws = eval_draws_for(params, preset, seed)
-    info = {"obs_mode": obs_mode, "seed": seed, "preset": preset.to_dict()}
+    info = {"obs_mode": obs_mode, "seed": seed, "preset": preset.to_dict(), "seeded_transitions": seeded}
     best_eval: Evaluation | None = None
     best_net: Network | None = None
     history: list[EvalPoint] = []
@@ -242,7 +290,6 @@ def train(
     critic_loss = actor_loss = float("nan")
     start = time.perf_counter()
     T = params.horizon
-    n = preset.n_step
     rounds = math.ceil(preset.episodes / preset.num_envs)
     next_eval = preset.eval_every
     bar = tqdm(total=rounds * preset.num_envs, unit="ep", desc=f"ddpg {obs_mode}", disable=not progress, leave=False)
@@ -277,7 +324,7 @@ def train(
         noise_sd = (preset.noise_start + (preset.noise_end - preset.noise_start) * frac) / 100
         eps = preset.eps_end + (preset.eps_start - preset.eps_end) * math.exp(-rnd / preset.eps_decay)
         obs = env.reset(preset.num_envs, int(draw_seeds.integers(2**62)))
-        past: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        past: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         for t in range(T):
             # act: greedy output + Gaussian noise; with probability eps a uniform action
             with torch.no_grad():
@@ -286,25 +333,23 @@ def train(
             explore = noise_rng.random(preset.num_envs) < eps
             u[explore] = noise_rng.random((int(explore.sum()), n_act))
             u = np.clip(u, 0.0, 1.0)
+            ref = env.belief.mean / FULL
             next_obs, cost, _ = env.step(u)
             done = next_obs is None
             # n-step returns: the transition from step s = t-n+1 is complete now (at the end, all of them)
-            past.append((obs, u, -cost / preset.reward_scale))
-            complete = range(max(0, t - n + 1), t + 1) if done else [t - n + 1] if t >= n - 1 else []
-            for s in complete:
-                ret = sum(preset.gamma**k * past[s + k][2] for k in range(t - s + 1))
-                rb.add(past[s][0], past[s][1], ret, past[s][0] if done else next_obs, 0.0 if done else preset.gamma**n)
+            past.append((obs, u, -cost / preset.reward_scale, ref))
+            store(rb, past, t, done, next_obs, None if done else env.belief.mean / FULL, preset)
             obs = next_obs
 
             # learn: minibatch updates of the critic (n-step TD) and the actor (deterministic PG)
             if rb.n < preset.learning_starts:
                 continue
             for _ in range(preset.updates_per_step):
-                b_obs, b_act, b_rew, b_next, b_disc = rb.sample(preset.batch_size)
+                b_obs, b_act, b_rew, b_next, b_disc, b_ref, b_next_ref = rb.sample(preset.batch_size)
                 with torch.no_grad():
-                    q_next = critic_target(b_next, actor_target(b_next))
+                    q_next = critic_target(b_next, actor_target(b_next), b_next_ref)
                     y = b_rew + b_disc * q_next
-                q = critic(b_obs, b_act)
+                q = critic(b_obs, b_act, b_ref)
                 loss_q = nn.functional.mse_loss(q, y)
                 critic_opt.zero_grad()
                 loss_q.backward()
@@ -312,7 +357,7 @@ def train(
                 critic_loss = loss_q.item()
                 updates += 1
                 if updates % preset.policy_frequency == 0:
-                    loss_pi = -critic(b_obs, actor(b_obs)).mean()
+                    loss_pi = -critic(b_obs, actor(b_obs), b_ref).mean()
                     actor_opt.zero_grad()
                     loss_pi.backward()
                     actor_opt.step()

@@ -16,10 +16,36 @@ import numpy as np
 
 from drone_energy import belief
 from drone_energy.actor_runtime import ACTION_MAPPINGS, History, charge_from_output, obs_bounds, obs_size, observe
-from drone_energy.evaluate import Plant, draw
+from drone_energy.evaluate import Draws, Plant, draw
 from drone_energy.model import ModelParams
 
 ENV_ID = "drone_energy/DroneBattery-v0"
+
+
+class Observer:
+    """What the actor sees, for a batch of episodes in lockstep: the belief filter fed reading by
+    reading in `evaluate.simulate`'s order (and, for `history`, the padded history).
+
+    The training env and the bag seeding (learn/bag_seed.py) both build observations with it.
+    """
+
+    def __init__(self, p: ModelParams, obs_mode: str, episodes: int) -> None:
+        obs_size(obs_mode, p)  # validates the mode
+        self.p = p
+        self.obs_mode = obs_mode
+        self.history = History(p, episodes) if obs_mode == "history" else None
+        self.belief: belief.Belief | None = None
+
+    def see(self, t: int, reading: np.ndarray, last_charge: np.ndarray) -> np.ndarray:
+        """Reading y_t (NaN: missed), then belief update after a_{t-1}; returns the observation at t."""
+        self.belief = belief.initial(self.p, reading) if t == 0 else belief.step(self.p, self.belief, last_charge, reading)
+        if self.history is not None:
+            self.history.record_reading(t, reading)
+        return observe(self.obs_mode, self.p, t, self.belief.mean, self.belief.var, self.history)
+
+    def acted(self, t: int, charge: np.ndarray) -> None:
+        if self.history is not None:
+            self.history.record_action(t, charge)
 
 
 class BatchEnv:
@@ -34,22 +60,18 @@ class BatchEnv:
         self.mapping = mapping
         self.action_size = ACTION_MAPPINGS[mapping]
         self.plant: Plant | None = None
-        self.belief: belief.Belief | None = None
-        self.history: History | None = None
+        self.observer: Observer | None = None
 
-    def reset(self, episodes: int, seed: int) -> np.ndarray:
-        self.plant = Plant(self.p, draw(self.p, episodes, seed))
-        self.history = History(self.p, episodes) if self.obs_mode == "history" else None
-        self.belief = None
-        return self._observe(np.zeros(episodes))
+    def reset(self, episodes: int, seed: int, draws: Draws | None = None) -> np.ndarray:
+        """New episodes on `draw(p, episodes, seed)` (or on the given draws)."""
+        d = draws if draws is not None else draw(self.p, episodes, seed)
+        self.plant = Plant(self.p, d)
+        self.observer = Observer(self.p, self.obs_mode, d.episodes)
+        return self.observer.see(0, self.plant.reading(), np.zeros(d.episodes))
 
-    def _observe(self, last_charge: np.ndarray) -> np.ndarray:
-        # Reading, then belief update: the order of events of evaluate.simulate.
-        t, y = self.plant.t, self.plant.reading()
-        self.belief = belief.initial(self.p, y) if t == 0 else belief.step(self.p, self.belief, last_charge, y)
-        if self.history is not None:
-            self.history.record_reading(t, y)
-        return observe(self.obs_mode, self.p, t, self.belief.mean, self.belief.var, self.history)
+    @property
+    def belief(self) -> belief.Belief:
+        return self.observer.belief
 
     @property
     def t(self) -> int:
@@ -60,9 +82,8 @@ class BatchEnv:
         t = self.plant.t
         a = charge_from_output(self.mapping, self.belief.mean, u)
         cost, _ = self.plant.apply(a)
-        if self.history is not None:
-            self.history.record_action(t, a)
-        return (None if self.plant.done else self._observe(a)), cost, a
+        self.observer.acted(t, a)
+        return (None if self.plant.done else self.observer.see(self.plant.t, self.plant.reading(), a)), cost, a
 
 
 class DroneBatteryEnv(gym.Env):

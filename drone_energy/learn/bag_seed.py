@@ -1,0 +1,149 @@
+"""Replay-buffer seeding from recorded missions (`drone-energy train --seed-from-bag BAG...`).
+
+Each drone mission of a bag (`drone_energy.mission`, read through `bag.BagReader`)
+becomes the transitions the training loop would have stored had it flown
+that mission: the observations come from `env.Observer` (the env's own filter
+and observation code) fed the recorded readings (NaN where the node took
+none) and charges; the action is a network output that the trainer's action
+mapping turns back into the recorded charge (`actor_runtime.output_for_charge`);
+the cost is `model.step_cost` on the recorded true levels (`replay.step_costs`),
+or the recorded cost where the consumption is not recoverable (the last step, a
+level floored at 0).
+
+Missions are skipped, and counted, when they cannot give exact transitions:
+no ground truth (`true_level`) recorded, steps missing from the recording, a
+charge the mapping cannot express, or more steps than the model's horizon.
+A mission shorter than the horizon gives the transitions it completes (none
+past its last recorded step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from drone_energy.actor_runtime import charge_from_output, output_for_charge
+from drone_energy.errors import ConfigError
+from drone_energy.learn.env import Observer
+from drone_energy.mission import Mission, load, missions
+from drone_energy.model import FULL, ModelParams
+from drone_energy.replay import step_costs
+
+#: Charges must come back from the mapping to within this (floating-point round trip).
+ROUND_TRIP = 1e-9
+
+
+@dataclass
+class Episodes:
+    """Recorded episodes of one length L, in lockstep: what the trainer stores, step by step.
+
+    `obs` (N, L, n_obs), `u` (N, L, k), `cost` (N, L), `ref` (N, L) = xhat/100, `charge` (N, L);
+    `complete`: the episodes run the whole horizon (their last step ends them).
+    """
+
+    obs: np.ndarray
+    u: np.ndarray
+    cost: np.ndarray
+    ref: np.ndarray
+    charge: np.ndarray
+    complete: bool
+
+    @property
+    def transitions(self) -> int:
+        n, L = self.cost.shape
+        return n * (L if self.complete else L - 1)
+
+
+@dataclass
+class Seeding:
+    episodes: list[Episodes] = field(default_factory=list)
+    used: list[str] = field(default_factory=list)  # "ns#index" of the missions used
+    skipped: dict[str, str] = field(default_factory=dict)  # "ns#index" -> why
+
+    @property
+    def transitions(self) -> int:
+        return sum(e.transitions for e in self.episodes)
+
+
+def _why_not(m: Mission, p: ModelParams) -> str | None:
+    if not m.truth:
+        return "no ground truth (true_level) recorded: the costs are unknown"
+    if m.gaps():
+        return f"steps missing from the recording: {m.gaps()[:5]}"
+    if m.steps > p.horizon:
+        return f"{m.steps} steps, more than the horizon T = {p.horizon}"
+    if m.steps < 2:
+        return "fewer than 2 steps"
+    return None
+
+
+def episodes_from_missions(ms: list[Mission], p: ModelParams, obs_mode: str, mapping: str) -> Seeding:
+    """Transitions of the usable missions, grouped by length."""
+    out = Seeding()
+    usable: dict[int, list[Mission]] = {}
+    for m in ms:
+        key = f"{m.namespace}#{m.index}"
+        why = _why_not(m, p)
+        if why is None:
+            recorded, model = step_costs(m, p)
+            if np.isnan(recorded).any():
+                why = "a step without its true_level message"
+        if why is not None:
+            out.skipped[key] = why
+        else:
+            usable.setdefault(m.steps, []).append(m)
+    for length, group in sorted(usable.items()):
+        ep = _lockstep(group, p, obs_mode, mapping)
+        bad = ~np.all(np.abs(charge_from_output(mapping, ep.ref * FULL, ep.u) - ep.charge) <= ROUND_TRIP, axis=1)
+        for m, b in zip(group, bad, strict=True):
+            key = f"{m.namespace}#{m.index}"
+            if b:
+                out.skipped[key] = f"a recorded charge the {mapping!r} mapping cannot express"
+            else:
+                out.used.append(key)
+        if (~bad).any():
+            keep = ~bad
+            out.episodes.append(Episodes(ep.obs[keep], ep.u[keep], ep.cost[keep], ep.ref[keep], ep.charge[keep],
+                                         length == p.horizon))
+    return out
+
+
+def _lockstep(group: list[Mission], p: ModelParams, obs_mode: str, mapping: str) -> Episodes:
+    readings = np.array([m.readings() for m in group])
+    charges = np.array([m.charges() for m in group])
+    costs = []
+    for m in group:
+        recorded, model = step_costs(m, p)
+        costs.append(np.where(np.isnan(model), recorded, model))
+    n, L = readings.shape
+    observer = Observer(p, obs_mode, n)
+    obs, u, ref = [], [], []
+    for t in range(L):
+        obs.append(observer.see(t, readings[:, t], charges[:, t - 1] if t else np.zeros(n)))
+        mean = observer.belief.mean
+        ref.append(mean / FULL)
+        u.append(output_for_charge(mapping, mean, charges[:, t]))
+        observer.acted(t, charges[:, t])
+    stack = lambda xs: np.stack(xs, axis=1)  # noqa: E731  (N, L, ...)
+    return Episodes(stack(obs), stack(u), np.array(costs), stack(ref), charges, L == p.horizon)
+
+
+def seeding_from_bags(paths: Iterable[str | Path], p: ModelParams, obs_mode: str, mapping: str) -> Seeding:
+    """Read the bags and build their transitions; a bag with no usable mission is a ConfigError."""
+    paths = list(paths)
+    ms = [m for log in load(paths).values() for m in missions(log)]
+    seeding = episodes_from_missions(ms, p, obs_mode, mapping)
+    if not seeding.episodes:
+        why = "; ".join(f"{k}: {v}" for k, v in list(seeding.skipped.items())[:3]) or "no drone missions in them"
+        raise ConfigError(f"--seed-from-bag {' '.join(map(str, paths))}: no usable mission ({why})")
+    return seeding
+
+
+def describe(seeding: Seeding) -> str:
+    skipped = "".join(f"\n  skipped {k}: {v}" for k, v in seeding.skipped.items())
+    return (f"replay buffer seeded with {seeding.transitions} transitions from {len(seeding.used)} recorded "
+            f"missions{skipped}")
+
