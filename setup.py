@@ -39,6 +39,8 @@ TEST_REQUIRES = [
     "colcon-python-setup-py",
     "colcon-bash",
 ]
+# Peer learners for bench/peer_sb3.py only (not needed to run or test the package).
+PEERS_REQUIRE = ["stable-baselines3==2.9.2"]
 
 # Console scripts: `drone-energy` and the ROS executables (`ros2 run drone_energy <exe>`).
 CONSOLE_SCRIPTS = [
@@ -63,7 +65,7 @@ setup(
     ],
     python_requires=">=3.11",
     install_requires=INSTALL_REQUIRES,
-    extras_require={"test": TEST_REQUIRES},
+    extras_require={"test": TEST_REQUIRES, "peers": PEERS_REQUIRE},
     zip_safe=True,
     maintainer="drone_energy maintainers",
     description="Onboard energy management for drone swarms (ROS 2 Jazzy, Python)",

@@ -6,20 +6,20 @@ random numbers, paired with the exact DP on the same draws); the first
 checkpoint whose gap is under 1% gives the time to band (training wall time
 at that checkpoint, periodic in-training evaluation included, the 100k-episode
 judging excluded). Then the numpy actor's decision time per call (one drone)
-and per batch of 50 drones, and optionally Stable-Baselines3 DDPG/TD3 on the
-gymnasium env for the same wall time.
+and per batch of 50 drones. (Stable-Baselines3 DDPG/TD3 for the same wall time:
+bench/peer_sb3.py.) The 1-minute load average is printed beside every run.
 
-    nice -n 10 .venv/bin/python bench/ddpg_time_to_band.py [--modes mean_time,mean] [--seeds 0,1,2]
-        [--budget 120] [--episodes 100000] [--preset fast] [--sb3] [--out results/bench_ddpg.json]
+    nice -n 10 .venv/bin/python bench/ddpg_time_to_band.py [--modes mean_time,mean] [--seeds 0,1,2,3,4]
+        [--budget 60] [--episodes 100000] [--preset fast] [--out results/bench_ddpg.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
-import time
 import timeit
 from pathlib import Path
 
@@ -79,55 +79,13 @@ def decision_times(p: ModelParams, directory: Path) -> dict:
     return out
 
 
-def sb3_gap(p, algo: str, obs_mode: str, seconds: float, seed: int, draws, dp_eval) -> dict:
-    """Stable-Baselines3 on DroneBattery-v0 for a wall-clock budget (optional dependency)."""
-    import stable_baselines3 as sb3
-    import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.noise import NormalActionNoise
-
-    from drone_energy.learn.env import DroneBatteryEnv
-
-    class Budget(BaseCallback):
-        def _on_step(self) -> bool:
-            return time.perf_counter() - self.start < seconds
-
-        def _on_training_start(self) -> None:
-            self.start = time.perf_counter()
-
-    torch.set_num_threads(1)
-    env = DroneBatteryEnv(obs_mode, "threshold", p)
-    noise = NormalActionNoise(np.zeros(2), 0.05 * np.ones(2))
-    model = getattr(sb3, algo)("MlpPolicy", env, action_noise=noise, seed=seed, verbose=0, gamma=p.discount,
-                               learning_starts=5000, policy_kwargs={"net_arch": [64, 64]})
-    start = time.perf_counter()
-    model.learn(total_timesteps=10**8, callback=Budget())
-    trained = time.perf_counter() - start
-
-    class Wrapped:
-        name = f"sb3-{algo}"
-
-        def act(self, t, mean, var, reading=None):
-            from drone_energy.actor_runtime import charge_from_output, observe
-
-            u, _ = model.predict(observe(obs_mode, p, t, mean, var).astype(np.float32), deterministic=True)
-            return charge_from_output("threshold", mean, u)
-
-    ev = evaluate(p, Wrapped(), draws=draws)
-    pair = compare(ev, dp_eval)
-    return {"algo": algo, "obs": obs_mode, "seconds": round(trained, 1), "steps": model.num_timesteps,
-            "gap_percent": round(100 * pair.diff_mean / dp_eval.mean, 3)}
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--modes", default="mean_time,mean")
-    ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--budget", type=float, default=120.0, help="training wall-clock budget per run, s")
+    ap.add_argument("--seeds", default="0,1,2,3,4")
+    ap.add_argument("--budget", type=float, default=60.0, help="training wall-clock budget per run, s")
     ap.add_argument("--episodes", type=int, default=100_000, help="judging episodes")
     ap.add_argument("--preset", default="fast")
-    ap.add_argument("--sb3", action="store_true", help="also Stable-Baselines3 DDPG and TD3 (if installed)")
-    ap.add_argument("--sb3-seconds", type=float, default=60.0)
     ap.add_argument("--out", default="results/bench_ddpg.json")
     ap.add_argument("--decision-only", action="store_true", help="only the actor decision times")
     args = ap.parse_args()
@@ -143,15 +101,19 @@ def main() -> int:
     runs = []
     for mode in args.modes.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
+            load = os.getloadavg()[0]
             r = time_to_band(p, mode, preset, seed, args.budget, draws, dp_eval)
+            r["load_before"], r["load_after"] = round(load, 2), round(os.getloadavg()[0], 2)
             runs.append(r)
             got = f"{r['reached']['seconds']:.1f} s ({r['reached']['episodes']} ep)" if r["reached"] else "not reached"
-            print(f"  {mode:<10} seed {seed}: band {got}; gap at stop {r['gap_percent_at_stop']:.2f}%", flush=True)
+            print(f"  {mode:<10} seed {seed}: band {got}; gap at stop {r['gap_percent_at_stop']:.2f}% "
+                  f"({r['episodes']} ep in {r['trained_s']} s); load {r['load_before']} -> {r['load_after']}", flush=True)
     summary = {}
     for mode in args.modes.split(","):
         rs = [r for r in runs if r["obs"] == mode]
         times = [r["reached"]["seconds"] if r["reached"] else float("inf") for r in rs]
         summary[mode] = {"median_seconds_to_band": statistics.median(times), "reached": int(sum(np.isfinite(times))),
+                         "seconds_to_band": [t if np.isfinite(t) else None for t in times],
                          "runs": len(rs), "paper_seconds": 1238.5 if mode == "mean" else None}
         med = summary[mode]["median_seconds_to_band"]
         print(f"{mode:<10} median time to band {med:.1f} s ({summary[mode]['reached']}/{len(rs)} runs reached it)"
@@ -161,19 +123,8 @@ def main() -> int:
         print(f"numpy actor decision time: {decision['per_call_us']:.1f} us per call (act_one; "
               f"{decision['per_call_0d_array_us']:.1f} us through act on 0-d arrays), "
               f"{decision['per_batch50_us']:.1f} us per batch of 50 ({decision['per_batch50_us'] / 50:.2f} us per drone)")
-    sb3 = []
-    if args.sb3:
-        try:
-            import stable_baselines3  # noqa: F401
-        except ImportError:
-            print("stable-baselines3 not installed: skipped", file=sys.stderr)
-        else:
-            for algo in ("DDPG", "TD3"):
-                sb3.append(sb3_gap(p, algo, "mean_time", args.sb3_seconds, 0, draws, dp_eval))
-                r = sb3[-1]
-                print(f"  SB3 {algo} mean_time, {r['seconds']} s ({r['steps']} steps): gap {r['gap_percent']:.2f}%")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"runs": runs, "summary": summary, "decision": decision, "sb3": sb3,
+    Path(args.out).write_text(json.dumps({"runs": runs, "summary": summary, "decision": decision, "budget_s": args.budget,
                                           "judging_episodes": args.episodes, "dp_cost": dp_eval.mean}, indent=1))
     print(f"written {args.out}")
     return 0

@@ -53,3 +53,24 @@ def test_train_command_writes_artifact_log_and_curve(tmp_path, capsys):
     assert (out / "learning_curve.png").stat().st_size > 5000
     assert (out / "actor.onnx").is_file()
     assert main(["evaluate", "--policy", f"actor:{out}", "--episodes", "200"]) == 0
+
+
+def test_training_improves_on_the_untrained_actor():
+    """A short seeded `fast` run beats its own initial (untrained) actor by far, on the same draws."""
+    import torch
+
+    from drone_energy.actor_runtime import ActorPolicy, obs_size
+    from drone_energy.evaluate import draw, evaluate
+    from drone_energy.learn.ddpg import ActorNet, make_actor
+    from drone_energy.policies import FailsafePolicy
+
+    preset = preset_with("fast", episodes=640, eval_every=320, eval_episodes=500)
+    torch.manual_seed(7)  # train() seeds torch so, then builds the actor first: this is its initial network
+    initial = ActorNet(obs_size("mean_time", P), 2, preset.actor_hidden).to_numpy()
+    draws = draw(P, 2000, seed=99)
+    before = evaluate(P, ActorPolicy(make_actor(initial, "mean_time", preset, P)), draws=draws).mean
+    r = train(P, "mean_time", preset, seed=7, progress=False)
+    after = evaluate(P, ActorPolicy(r.actor), draws=draws).mean
+    failsafe = evaluate(P, FailsafePolicy(30.0), draws=draws).mean
+    # measured: about 92 after, 148 before and for the failsafe (the optimum is about 88)
+    assert after < before - 30 and after < failsafe - 30, (after, failsafe, before)

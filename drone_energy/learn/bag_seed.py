@@ -118,6 +118,12 @@ def _lockstep(group: list[Mission], p: ModelParams, obs_mode: str, mapping: str)
     for m in group:
         recorded, model = step_costs(m, p)
         costs.append(np.where(np.isnan(model), recorded, model))
+    return episodes_from_arrays(readings, charges, np.array(costs), p, obs_mode, mapping)
+
+
+def episodes_from_arrays(readings: np.ndarray, charges: np.ndarray, costs: np.ndarray, p: ModelParams,
+                         obs_mode: str, mapping: str) -> Episodes:
+    """Episodes from per-step arrays (N, L): the reading each step used (NaN: none), charge, cost."""
     n, L = readings.shape
     observer = Observer(p, obs_mode, n)
     obs, u, ref = [], [], []
@@ -128,7 +134,32 @@ def _lockstep(group: list[Mission], p: ModelParams, obs_mode: str, mapping: str)
         u.append(output_for_charge(mapping, mean, charges[:, t]))
         observer.acted(t, charges[:, t])
     stack = lambda xs: np.stack(xs, axis=1)  # noqa: E731  (N, L, ...)
-    return Episodes(stack(obs), stack(u), np.array(costs), stack(ref), charges, L == p.horizon)
+    return Episodes(stack(obs), stack(u), costs, stack(ref), charges, L == p.horizon)
+
+
+class _RandomRules:
+    """A random (s, S) rule per episode, applied through the `threshold` mapping itself."""
+
+    name = "random (s, S) rules"
+
+    def __init__(self, p: ModelParams, episodes: int, rng: np.random.Generator) -> None:
+        s = rng.uniform(0.5 * p.x_safe, min(FULL, 2.0 * p.x_safe), episodes)
+        S = np.minimum(FULL, s + rng.uniform(0.0, 2.0 * p.x_safe, episodes))
+        self.u = np.stack([s, S], axis=-1) / FULL
+
+    def act(self, t, mean, var, reading=None) -> np.ndarray:
+        return charge_from_output("threshold", mean, self.u)
+
+
+def heuristic_episodes(p: ModelParams, obs_mode: str, mapping: str, episodes: int, seed: int) -> Episodes:
+    """Warm start: `episodes` episodes flown by random (s, S) rules (s in [x_safe/2, 2 x_safe],
+    S - s in [0, 2 x_safe]) on `evaluate.draw` draws, through `evaluate.simulate`."""
+    from drone_energy.evaluate import draw, simulate
+
+    rng = np.random.default_rng(seed)
+    d = draw(p, episodes, int(rng.integers(2**62)))
+    _, _, traj = simulate(p, _RandomRules(p, episodes, rng), d, keep=True)
+    return episodes_from_arrays(traj.reading, traj.action, traj.cost, p, obs_mode, mapping)
 
 
 def seeding_from_bags(paths: Iterable[str | Path], p: ModelParams, obs_mode: str, mapping: str) -> Seeding:

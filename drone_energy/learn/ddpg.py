@@ -65,6 +65,8 @@ class Preset:
     eval_episodes: int = 1000
     critic_input_scale: float = 1.0
     critic_relative: bool = False  # the critic also sees u - xhat/100 (see CriticNet)
+    lr_end: float = 1.0  # both learning rates decay linearly to this fraction over `episodes`
+    warm_start_episodes: int = 0  # replay buffer preloaded with episodes of random (s, S) rules
     eval_target: bool = False  # also score the target actor at each evaluation
     threads: int = 1
 
@@ -278,6 +280,11 @@ def train(
     critic_opt = torch.optim.Adam(critic.parameters(), lr=preset.critic_lr)
     rb = ReplayBuffer(preset.buffer_size, n_obs, n_act, gen)
     seeded = preload(rb, seed_episodes or [], preset)
+    if preset.warm_start_episodes:
+        from drone_energy.learn.bag_seed import heuristic_episodes
+
+        preload(rb, [heuristic_episodes(params, obs_mode, preset.mapping, preset.warm_start_episodes,
+                                        int(draw_seeds.integers(2**62)))], preset)
 
     # Evaluation draws are fixed for the whole run: every checkpoint sees the same episodes.
     eval_draws = eval_draws_for(params, preset, seed)
@@ -323,6 +330,9 @@ def train(
         frac = rnd / max(1, rounds - 1)
         noise_sd = (preset.noise_start + (preset.noise_end - preset.noise_start) * frac) / 100
         eps = preset.eps_end + (preset.eps_start - preset.eps_end) * math.exp(-rnd / preset.eps_decay)
+        for opt, lr in ((actor_opt, preset.actor_lr), (critic_opt, preset.critic_lr)):
+            for group in opt.param_groups:
+                group["lr"] = lr * (1.0 + (preset.lr_end - 1.0) * frac)
         obs = env.reset(preset.num_envs, int(draw_seeds.integers(2**62)))
         past: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         for t in range(T):
