@@ -1,6 +1,6 @@
 """Benchmark of the ROS 2 runtime: reading-to-command latency and per-reading compute.
 
-    .venv/bin/python bench/bench_ros_latency.py [--readings 2000] [--rate 0] [--repeats 5]
+    .venv/bin/python bench/bench_ros_latency.py [--readings 2000] [--rate 0] [--rounds 3] [--fifo 50] [--repeats 5]
 
 1. Latency through ROS on loopback: this process publishes a
    sensor_msgs/BatteryState to a belief_node running as its own process
@@ -9,7 +9,9 @@
    (--rate 0) or paced at --rate Hz. For the node's battery_qos `default`
    (reliable) and `sensor_data` (best effort; lost readings are counted and
    left out). p50, p99 and max over --readings readings after 100 warm-up
-   ones.
+   ones; each round under default scheduling and, where permitted, with the
+   node and the probe SCHED_FIFO (`chrt -f 50`, how a latency-critical node is
+   run on a shared onboard computer), interleaved; then the median per row.
 2. Per-reading compute of the node's callback, in-process with no peers:
    `process` (adapter, validation, step clock, Kalman update, policy) and
    `process` + building the two output messages, for the dp table and a
@@ -41,12 +43,46 @@ EXE = Path(sys.prefix) / "lib" / "drone_energy" / "belief_node"
 SEC = 1_000_000_000
 
 
+def load() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def sched_name(priority: int) -> str:
+    return f"fifo:{priority}" if priority else "default"
+
+
 def percentiles(ns: list[int]) -> tuple[float, float, float]:
     a = np.asarray(ns, dtype=float) / 1e3
     return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
 
 
-def latency(qos: str, readings: int, rate: float, warmup: int = 100) -> dict:
+def set_fifo(priority: int) -> None:
+    """This thread SCHED_FIFO at `priority`, or back to SCHED_OTHER for 0. Threads started later inherit it."""
+    if priority:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    else:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def fifo_allowed() -> bool:
+    try:
+        set_fifo(1)
+    except PermissionError:
+        return False
+    set_fifo(0)
+    return True
+
+
+def latency(qos: str, readings: int, rate: float, fifo: int = 0, warmup: int = 100) -> dict:
+    """One belief_node, one probe; with fifo > 0 both run SCHED_FIFO at that priority (DDS threads included)."""
+    set_fifo(fifo)  # before this round's rclpy context: its DDS threads inherit the policy
+    try:
+        return _latency(qos, readings, rate, fifo, warmup)
+    finally:
+        set_fifo(0)
+
+
+def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -55,8 +91,12 @@ def latency(qos: str, readings: int, rate: float, warmup: int = 100) -> dict:
 
     from msg_adapters.battery import fill_battery_state
 
+    # A namespace of its own: a belief_node left over from a killed run (same domain id, later reused)
+    # must not answer in this one's place.
+    ns = f"/bench_{os.getpid()}_{time.monotonic_ns()}"
+    chrt = ["chrt", "-f", str(fifo)] if fifo else []
     node_proc = subprocess.Popen(
-        [str(EXE), "--ros-args", "-r", "__ns:=/bench", "-p", f"battery_qos:={qos}", "-p", "miss_after:=0.0",
+        [*chrt, str(EXE), "--ros-args", "-r", f"__ns:={ns}", "-p", f"battery_qos:={qos}", "-p", "miss_after:=0.0",
          "-p", "qos_depth:=10"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     ctx = rclpy.Context()
@@ -65,12 +105,12 @@ def latency(qos: str, readings: int, rate: float, warmup: int = 100) -> dict:
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     pub_qos = qos_profile_sensor_data if qos == "sensor_data" else QoSProfile(depth=10)
-    pub = node.create_publisher(BatteryState, "/bench/battery_state", pub_qos)
+    pub = node.create_publisher(BatteryState, f"{ns}/battery_state", pub_qos)
     got: list[int] = []
-    node.create_subscription(Float32, "/bench/recharge_cmd", lambda m: got.append(time.perf_counter_ns()), 100)
+    sub = node.create_subscription(Float32, f"{ns}/recharge_cmd", lambda m: got.append(time.perf_counter_ns()), 100)
     try:
         deadline = time.monotonic() + 60
-        while not (pub.get_subscription_count() and node.count_publishers("/bench/recharge_cmd")):
+        while not (pub.get_subscription_count() and sub.get_publisher_count()):  # matched both ways
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline or node_proc.poll() is not None:
                 raise RuntimeError("belief_node did not come up")
@@ -95,7 +135,7 @@ def latency(qos: str, readings: int, rate: float, warmup: int = 100) -> dict:
                 ex.spin_once(timeout_sec=0.05)  # wakes when the command arrives: no busy wait
             if len(got) < want:
                 lost += 1
-                if lost > max(50, total // 10):  # a wedged link: say so instead of waiting 0.5 s per reading
+                if lost > total // 10 or lost == i + 1 == 20:  # a wedged link: say so, don't wait 0.5 s per reading
                     raise RuntimeError(f"{qos}: {lost} of {i + 1} readings got no command within 0.5 s")
                 continue
             if i >= warmup:
@@ -163,7 +203,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--readings", type=int, default=2000)
     ap.add_argument("--rate", type=float, default=0.0, help="readings per second (0: back to back)")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5, help="runs of the in-process compute measurement")
+    ap.add_argument("--rounds", type=int, default=3, help="latency rounds (each: every scheduling x QoS)")
+    ap.add_argument("--fifo", type=int, default=50, metavar="PRIO",
+                    help="also measure with the node and the probe SCHED_FIFO at PRIO, as `chrt -f PRIO` "
+                         "would run them (0: default scheduling only)")
     args = ap.parse_args()
     sys.stdout.reconfigure(line_buffering=True)
     # Killed (SIGTERM, e.g. by `timeout`): unwind through the finally blocks, which stop the belief_node child.
@@ -174,13 +218,36 @@ def main() -> None:
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
     pace = f"paced at {args.rate:g} Hz" if args.rate > 0 else "back to back"
+    fifo = args.fifo if args.fifo and fifo_allowed() else 0
+    if args.fifo and not fifo:
+        print("SCHED_FIFO not permitted here (no CAP_SYS_NICE): default scheduling only")
+    schedules = [0, fifo] if fifo else [0]
     print(f"reading-to-command latency, BatteryState -> belief_node (separate process, dp) -> recharge_cmd, "
-          f"{args.readings} readings {pace}, ROS_DOMAIN_ID {domain}")
-    print(f"{'battery_qos':<12} {'n':>6} {'lost':>5} {'p50 us':>8} {'p99 us':>8} {'max us':>8}  p99 < 2 ms")
+          f"{args.readings} readings {pace}, {args.rounds} rounds, ROS_DOMAIN_ID {domain}, load average {load()}")
+    print(f"{'scheduling':<12} {'battery_qos':<12} {'n':>6} {'lost':>5} {'p50 us':>8} {'p99 us':>8} {'max us':>8}  p99 < 2 ms")
+    rows: dict[tuple[int, str], list[dict]] = {}
+    for _ in range(args.rounds):
+        for prio in schedules:  # interleaved, so that both see the same machine
+            for qos in ("default", "sensor_data"):
+                try:
+                    r = latency(qos, args.readings, args.rate, prio)
+                except RuntimeError as exc:
+                    print(f"{sched_name(prio):<12} {qos:<12} failed: {exc}")
+                    continue
+                rows.setdefault((prio, qos), []).append(r)
+                print(f"{sched_name(prio):<12} {qos:<12} {r['n']:>6} {r['lost']:>5} {r['p50_us']:>8.0f} "
+                      f"{r['p99_us']:>8.0f} {r['max_us']:>8.0f}  {'yes' if r['p99_us'] < 2000 else 'NO'}")
+    print(f"\nmedian over rounds (load average now {load()}):")
+    print(f"{'scheduling':<12} {'battery_qos':<12} {'rounds':>6} {'p50 us':>8} {'p99 us':>8}  p99 < 2 ms")
+    for (prio, qos), rs in rows.items():
+        p50 = statistics.median(r["p50_us"] for r in rs)
+        p99 = statistics.median(r["p99_us"] for r in rs)
+        print(f"{sched_name(prio):<12} {qos:<12} {len(rs):>6} {p50:>8.0f} {p99:>8.0f}  {'yes' if p99 < 2000 else 'NO'}")
     for qos in ("default", "sensor_data"):
-        r = latency(qos, args.readings, args.rate)
-        print(f"{r['qos']:<12} {r['n']:>6} {r['lost']:>5} {r['p50_us']:>8.0f} {r['p99_us']:>8.0f} {r['max_us']:>8.0f}"
-              f"  {'yes' if r['p99_us'] < 2000 else 'NO'}")
+        if fifo and (0, qos) in rows and (fifo, qos) in rows:
+            ratio = statistics.median(r["p99_us"] for r in rows[(0, qos)]) / statistics.median(
+                r["p99_us"] for r in rows[(fifo, qos)])
+            print(f"p99 default scheduling / SCHED_FIFO, {qos}: {ratio:.2f}x")
 
     print(f"\nper-reading compute of the belief_node callback (in-process, median of {args.repeats} runs of "
           f"{args.readings} readings; the paper claims < 1 ms per decision, the goal is < 20 us)")

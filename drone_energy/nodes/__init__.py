@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable
 
 from drone_energy.errors import DroneEnergyError
+
+
+def freeze_startup_objects() -> None:
+    """Move everything built at start-up (rclpy, numpy, the policy table) out of the GC's reach.
+
+    Later collections then scan only the objects made while running, so none of them stalls a
+    reading-to-command path (a small, measured gain in the latency p99: bench/bench_ros_latency.py).
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = None) -> int:
@@ -23,6 +34,7 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
     try:
         rclpy.init(args=argv)  # inside the try: a SIGINT before its handlers are in place is a clean stop too
         node = make()
+        freeze_startup_objects()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, "done", False):

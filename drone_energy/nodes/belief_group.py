@@ -33,6 +33,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
 from drone_energy.errors import DroneEnergyError
+from drone_energy.nodes import freeze_startup_objects
 from drone_energy.nodes.belief_node import BeliefNode
 
 
@@ -111,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             executor.add_node(node)
         if args.restore is not None:
             restore(nodes[0], *args.restore)
+        freeze_startup_objects()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
