@@ -103,3 +103,34 @@ class DroneController:
         self._mean, self._var = float(mean), float(var)
         self.last_charge = float(last_charge)
         self.missed_in_a_row = 0
+
+
+def missions_with_late_steps(
+    params: ModelParams,
+    policy: Policy,
+    d,
+    late: list[set[int]],
+    channel=None,
+    silence_steps: int = 5,
+) -> tuple[np.ndarray, np.ndarray]:
+    """What a free-running mission does when some decisions come too late.
+
+    Drone i's decision for a step in `late[i]` arrived after that step ended, so
+    the plant charged nothing; the drone (like a belief_node) still counts its
+    decision as made, so its belief goes on from the charge it commanded.
+    `d` are `evaluate.draw` draws, `channel` maps readings as in `simulate`.
+    Returns the discounted costs (N,) and the commanded charges (N, steps).
+    """
+    from drone_energy.evaluate import Plant  # evaluate does not import this module: no cycle
+
+    plant = Plant(params, d)
+    n = len(late)
+    controllers = [DroneController(params, policy, silence_steps=silence_steps, keep=False) for _ in range(n)]
+    commanded = np.zeros((n, plant.steps))
+    while not plant.done:
+        t = plant.t
+        y = plant.reading()
+        y = channel(y) if channel is not None else y
+        commanded[:, t] = [c.decide(float(v)).charge for c, v in zip(controllers, y, strict=True)]
+        plant.apply(np.where([t in late[i] for i in range(n)], 0.0, commanded[:, t]))
+    return plant.discounted.copy(), commanded

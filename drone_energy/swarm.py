@@ -45,7 +45,7 @@ from drone_energy.domain import claim_domain
 from drone_energy.errors import ConfigError
 from drone_energy.evaluate import draw, simulate
 from drone_energy.model import ModelParams
-from drone_energy.onboard import DroneController
+from drone_energy.onboard import DroneController, missions_with_late_steps
 from drone_energy.policies import TablePolicy, policy_from_spec
 from drone_energy.solver import solve_exact
 from drone_energy.supervisor import Child, Supervisor, start_discovery_server
@@ -651,12 +651,20 @@ def _check(opts: SwarmOptions, params: ModelParams, policy, steps: int, monitor:
     """Decisions against the core (replay and offline evaluator), costs against the offline evaluator."""
     n = opts.drones
     d = draw(params, n, opts.seed, steps=steps)
-    costs, counters, traj = simulate(params, policy, d, keep=True, channel=_gauge_channel())
+    sim_rows = sim_result["per_drone"]
+    if opts.mode == "free":
+        # A decision after its step's deadline was not applied (the sim charged 0): the offline
+        # mission must do the same at those steps to be the same mission.
+        late = [set(r["straggler_steps"]) for r in sim_rows]
+        costs, offline_actions = missions_with_late_steps(params, policy, d, late, channel=_gauge_channel(),
+                                                          silence_steps=opts.silence_steps)
+    else:
+        costs, _, traj = simulate(params, policy, d, keep=True, channel=_gauge_channel())
+        offline_actions = traj.action
     base = None
     if opts.baseline:
         base_policy = policy_from_spec(opts.baseline, params)
         base, _, _ = simulate(params, base_policy, d, channel=_gauge_channel())
-    sim_rows = sim_result["per_drone"]
     per_drone = []
     reading = np.full((n, steps), np.nan)
     mean = np.full((n, steps), np.nan)
@@ -675,7 +683,7 @@ def _check(opts: SwarmOptions, params: ModelParams, policy, steps: int, monitor:
         ctl = DroneController(params, policy, silence_steps=opts.silence_steps)
         replay = np.array([ctl.decide(None if math.isnan(r) else r).charge for r in reading[i]]) if complete else None
         replay_ok = complete and np.array_equal(replay, charge[i])
-        offline_ok = complete and np.array_equal(charge[i], traj.action[i])
+        offline_ok = complete and np.array_equal(charge[i], offline_actions[i])
         ros_cost = float(sim_rows[i]["discounted_cost"])
         cost_ok = math.isclose(ros_cost, float(costs[i]), rel_tol=1e-12, abs_tol=1e-12)
         row = {"drone": i, "cost": ros_cost, "offline_cost": float(costs[i]), "decisions_match": bool(offline_ok),
@@ -687,7 +695,7 @@ def _check(opts: SwarmOptions, params: ModelParams, policy, steps: int, monitor:
         if not complete:
             row["first_missing_step"] = next(t for t in range(steps) if t not in b)
         elif not offline_ok:
-            row["first_mismatch_step"] = int(np.flatnonzero(charge[i] != traj.action[i])[0])
+            row["first_mismatch_step"] = int(np.flatnonzero(charge[i] != offline_actions[i])[0])
         per_drone.append(row)
     bad = [r["drone"] for r in per_drone if not (r["decisions_match"] and r["replay_match"] and r["cost_match"])]
     if bad:

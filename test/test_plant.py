@@ -7,7 +7,7 @@ import pytest
 
 from drone_energy.evaluate import Plant, draw, simulate
 from drone_energy.model import ModelParams, next_level, step_cost
-from drone_energy.onboard import DroneController
+from drone_energy.onboard import DroneController, missions_with_late_steps
 from drone_energy.policies import FailsafePolicy, StaticPolicy, TablePolicy
 from drone_energy.solver import solve_exact
 
@@ -77,3 +77,21 @@ def test_act_one_equals_act_on_zero_d_arrays(dp_table):
             y = float(rng.choice([np.nan, rng.uniform(0, 100)]))
             want = float(policy.act(t, np.array(mean), np.array(var), np.array(y)))
             assert policy.act_one(t, mean, var, y) == want, (policy.name, t, mean, var, y)
+
+
+def test_missions_with_late_steps(dp_table):
+    """No late step: the offline evaluator exactly. A late recharge: not applied, the drone's belief goes on."""
+    p = ModelParams()
+    d = draw(p, 4, seed=3)
+    costs, _, traj = simulate(p, dp_table, d, keep=True)
+    same, commanded = missions_with_late_steps(p, dp_table, d, [set() for _ in range(4)])
+    assert same.tolist() == costs.tolist() and commanded.tolist() == traj.action.tolist()
+
+    t = int(np.flatnonzero(traj.action[0] > 0)[0])  # drone 0's first recharge comes too late
+    late_costs, late_commanded = missions_with_late_steps(p, dp_table, d, [{t}, set(), set(), set()])
+    assert late_commanded[0, t] == traj.action[0, t]  # it was decided, just not applied
+    assert late_costs[0] != costs[0] and late_costs[1:].tolist() == costs[1:].tolist()
+    plant = Plant(p, d)
+    for step in range(p.horizon):  # the same mission by hand: charge 0 at t, commanded charges elsewhere
+        plant.apply(np.where(np.arange(4) == 0, 0.0 if step == t else late_commanded[0, step], late_commanded[:, step]))
+    assert plant.discounted.tolist() == late_costs.tolist()

@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from drone_energy.commands.common import load_file
 from drone_energy.evaluate import Plant, draw, simulate
-from drone_energy.onboard import Decision, DroneController
+from drone_energy.onboard import Decision, DroneController, missions_with_late_steps
 from drone_energy.policies import TablePolicy, policy_from_spec
 from msg_adapters.battery import DEFAULT_OCV_CELL_VOLTAGE, DEFAULT_OCV_PERCENT, fill_battery_state, gauge_channel
 from msg_adapters.runtime import belief_msg, parse_belief
@@ -261,14 +261,10 @@ def test_free_running_mission(procs, table, tmp_path):
     assert got["mode"] == "free" and got["steps"] == steps
     params, _ = load_file(None)
     policy = TablePolicy.load(table, expect=params)
-    plant = Plant(params, draw(params, drones, seed, steps=steps))
-    controllers = [DroneController(params, policy) for _ in range(drones)]
     late = [set(d["straggler_steps"]) for d in got["per_drone"]]
-    for t in range(steps):
-        y = gauge_channel(plant.reading())
-        a = [c.decide(y[i]).charge for i, c in enumerate(controllers)]
-        plant.apply(np.array([0.0 if t in late[i] else a[i] for i in range(drones)]))
-    assert [d["discounted_cost"] for d in got["per_drone"]] == plant.discounted.tolist()
+    costs, _ = missions_with_late_steps(params, policy, draw(params, drones, seed, steps=steps), late,
+                                        channel=gauge_channel)
+    assert [d["discounted_cost"] for d in got["per_drone"]] == costs.tolist()
     assert [d["stragglers"] for d in got["per_drone"]] == [len(s) for s in late]
     for n in nodes:
         assert procs.stop(n, signal.SIGTERM) == 0

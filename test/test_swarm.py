@@ -54,6 +54,15 @@ def test_mission_matches_offline_and_is_recorded(tmp_path):
     assert [d["cost"] for d in mission["drones"]] == [r["cost"] for r in s["per_drone"]]
 
 
+def test_free_running_mission_matches_offline_with_its_late_steps(tmp_path):
+    """Free mode: a step every 0.2 s; a decision after its step's deadline is charged 0 offline too."""
+    code, s = _swarm("--drones", "3", "--steps", "10", "--seed", "2", "--mode", "free", "--rate", "5", "--no-record",
+                     "--run-dir", str(tmp_path / "run"))
+    assert code == 0, s["errors"]
+    assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
+    assert all(r["cost_match"] and r["replay_match"] and r["decisions_received"] == 10 for r in s["per_drone"])
+
+
 def test_grouped_nodes_through_a_discovery_server(tmp_path):
     run = tmp_path / "run"
     code, s = _swarm("--drones", "4", "--group", "2", "--steps", "15", "--discovery", "server", "--no-record",
