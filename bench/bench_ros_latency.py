@@ -82,6 +82,41 @@ def latency(qos: str, readings: int, rate: float, fifo: int = 0, warmup: int = 1
         set_fifo(0)
 
 
+def handshake(node, ex, pub, got: list[int], ns: str, node_proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    """Publish until the node answers, then reset its mission, so that the measured readings are steps 0, 1, ...
+
+    The probe can count a match before the node's reader has matched the probe's writer (discovery
+    is asymmetric); a best-effort reading sent in that gap is dropped for good.
+    """
+    from sensor_msgs.msg import BatteryState
+    from std_srvs.srv import Trigger
+
+    from msg_adapters.battery import fill_battery_state
+
+    reset = node.create_client(Trigger, f"{ns}/reset_mission")
+    msg = BatteryState()
+    deadline = time.monotonic() + timeout
+    k = 0
+    while not got:
+        if time.monotonic() > deadline or node_proc.poll() is not None:
+            raise RuntimeError(f"belief_node answered none of {k} readings in {timeout:.0f} s")
+        fill_battery_state(msg, time.time_ns() + k * SEC, 0.6, math.nan)
+        pub.publish(msg)
+        k += 1
+        ex.spin_once(timeout_sec=0.2)
+    while not reset.service_is_ready():
+        ex.spin_once(timeout_sec=0.05)
+    future = reset.call_async(Trigger.Request())
+    ex.spin_until_future_complete(future, timeout_sec=10)
+    if not (future.done() and future.result().success):
+        raise RuntimeError("reset_mission failed")
+    node.destroy_client(reset)
+    end = time.monotonic() + 0.2  # commands still on their way from the handshake
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    got.clear()
+
+
 def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -114,6 +149,7 @@ def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> di
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline or node_proc.poll() is not None:
                 raise RuntimeError("belief_node did not come up")
+        handshake(node, ex, pub, got, ns, node_proc)
         base = time.time_ns()
         total = warmup + readings
         samples: list[int] = []
