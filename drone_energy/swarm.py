@@ -124,9 +124,11 @@ class Monitor:
         self.on_decision: Callable[[int, int], None] | None = None
         deep = QoSProfile(depth=1000)
         self.announcers = []
+        self.belief_subs = []
         for i in range(n):
             ns = f"{PREFIX}{i}"
-            self.node.create_subscription(Float64MultiArray, f"{ns}/belief", partial(self._on_belief, i), deep)
+            self.belief_subs.append(
+                self.node.create_subscription(Float64MultiArray, f"{ns}/belief", partial(self._on_belief, i), deep))
             # transient local: the sim's first true_level reaches us even if we match its writer late
             self.node.create_subscription(Float64MultiArray, f"{ns}/true_level", partial(self._on_truth, i),
                                           QoSProfile(depth=1000, durability=TRUTH_QOS.durability))
@@ -184,6 +186,9 @@ class Monitor:
             for topic, (pubs, subs) in want.items():
                 if self.node.count_publishers(f"{ns}/{topic}") < pubs or self.node.count_subscribers(f"{ns}/{topic}") < subs:
                     out.append(f"{ns}/{topic}")
+            # The graph lists a publisher before our reader has matched it; a belief sent in between is lost to us.
+            if self.belief_subs[i].get_publisher_count() < 1 and f"{ns}/belief" not in out:
+                out.append(f"{ns}/belief (not matched by the monitor)")
         return out
 
     def drop_announcers(self) -> None:
