@@ -25,6 +25,11 @@ Action mappings (the network ends in a sigmoid, u in (0, 1)):
   * `threshold`: two outputs (u_s, u_S); if xhat < 100 u_s charge up to
     100 u_S, else exactly 0: an (s, S) rule whose thresholds the network sets
     per observation. Needs no steep output to say "no charge".
+  * `sS`: two outputs (u_s, u_S); if xhat < 100 u_s charge up to
+    100 max(u_s, u_S), else exactly 0. The same (s, S) rule, but only u_s
+    decides whether to charge: with `threshold`, u_S below the mean also means
+    "no charge", a second step in Q that pulls u_S down to the mean (tiny
+    charges that pay K); here the charge is continuous in u_S.
 Either way the charge is then clipped to 0 <= a <= 100 - xhat.
 """
 
@@ -51,7 +56,7 @@ WEIGHTS = "actor.npz"
 ONNX = "actor.onnx"
 
 OBS_MODES = ("history", "belief", "mean", "mean_time")
-ACTION_MAPPINGS = {"target": 1, "threshold": 2}
+ACTION_MAPPINGS = {"target": 1, "threshold": 2, "sS": 2}
 #: Observations are clipped to this box (the gymnasium observation space).
 OBS_LOW, OBS_HIGH = -1.0, 2.0
 VAR_HIGH = 50.0
@@ -129,13 +134,15 @@ def raw_charge(mapping: str, mean, u0, u1=None):
     """Charge from the outputs u0 (, u1) before the action bound; arrays or plain floats.
 
     `target`: 100 u0 - mean (negative: no charge). `threshold`: 100 u1 - mean if
-    mean < 100 u0, else 0. The bound (clip_action / clip_one) then makes every
-    non-positive value exactly 0.
+    mean < 100 u0, else 0. `sS`: 100 max(u0, u1) - mean if mean < 100 u0, else 0.
+    The bound (clip_action / clip_one) then makes every non-positive value exactly 0.
     """
     if mapping == "target":
         return FULL * u0 - mean
     if mapping == "threshold":
         return (mean < FULL * u0) * (FULL * u1 - mean)
+    if mapping == "sS":
+        return (mean < FULL * u0) * (FULL * np.maximum(u0, u1) - mean)
     raise ValueError(f"action mapping {mapping!r}: expected one of {', '.join(ACTION_MAPPINGS)}")
 
 

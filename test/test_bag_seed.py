@@ -21,13 +21,21 @@ P = ModelParams()
 SAMPLE = Path(__file__).resolve().parent.parent / "bags" / "sample_4drones_seed1"
 
 
-@pytest.mark.parametrize("mapping", ["target", "threshold"])
+def test_sS_mapping_charges_below_u_s_up_to_the_larger_output():
+    mean = np.array([10.0, 30.0, 50.0, 19.0])
+    u = np.array([[0.2, 0.1], [0.4, 0.6], [0.3, 0.9], [0.2, 0.18]])
+    # 10 < 20: up to max(20, 10); 30 < 40: up to 60; 50 >= 30: none; 19 < 20: up to 20 (threshold: none)
+    np.testing.assert_array_equal(charge_from_output("sS", mean, u), [10.0, 30.0, 0.0, 1.0])
+    assert charge_from_output("threshold", mean, u)[3] == 0.0
+
+
+@pytest.mark.parametrize("mapping", ["target", "threshold", "sS"])
 def test_output_for_charge_round_trips(mapping):
     rng = np.random.default_rng(0)
     mean = rng.uniform(0, 100, 1000)
     charge = np.where(rng.random(1000) < 0.5, 0.0, rng.uniform(0, 1, 1000) * (100 - mean))
     u = output_for_charge(mapping, mean, charge)
-    assert u.shape == (1000, 2 if mapping == "threshold" else 1) and (u >= 0).all() and (u <= 1).all()
+    assert u.shape == (1000, 1 if mapping == "target" else 2) and (u >= 0).all() and (u <= 1).all()
     back = charge_from_output(mapping, mean, u)
     np.testing.assert_allclose(back, charge, rtol=0, atol=1e-9)
     assert (back[charge == 0] == 0).all()  # "no charge" comes back exactly

@@ -24,7 +24,7 @@ def random_net(n_obs: int, n_act: int, seed: int = 0) -> Network:
 
 
 @pytest.mark.parametrize("mode", ["history", "belief", "mean", "mean_time"])
-@pytest.mark.parametrize("mapping", ["target", "threshold"])
+@pytest.mark.parametrize("mapping", ["target", "threshold", "sS"])
 def test_gymnasium_env_checker(mode, mapping):
     env = DroneBatteryEnv(mode, mapping)
     check_env(env, skip_render_check=True)

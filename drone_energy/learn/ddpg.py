@@ -82,7 +82,9 @@ PRESETS = {
     # paper, chosen here: 10 envs in lockstep, one update per step, linear noise decay.
     "paper": Preset(),
     # Tuned for wall-clock on 2 cores: (s, S) output mapping, larger learning rates,
-    # more envs in lockstep, bigger batches, critic inputs scaled x10 (see CriticNet).
+    # more envs in lockstep, bigger batches, critic inputs scaled x10 and also seeing u - xhat/100
+    # (see CriticNet), the target actor scored too (steadier), noise decaying over 20,000
+    # episodes (a time budget, not the episode count, ends a run: see README "Time to band").
     "fast": Preset(
         mapping="threshold",
         actor_hidden=(64, 64),
@@ -97,13 +99,15 @@ PRESETS = {
         eps_start=0.2,
         eps_end=0.02,
         eps_decay=10.0,
-        episodes=8_000,
+        episodes=20_000,
         num_envs=64,
         updates_per_step=2,
         policy_frequency=2,
         learning_starts=5_000,
         eval_every=256,
         eval_episodes=4000,
+        critic_relative=True,
+        eval_target=True,
         critic_input_scale=10.0,
     ),
 }
