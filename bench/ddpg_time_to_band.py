@@ -123,6 +123,9 @@ def main() -> int:
         print(f"numpy actor decision time: {decision['per_call_us']:.1f} us per call (act_one; "
               f"{decision['per_call_0d_array_us']:.1f} us through act on 0-d arrays), "
               f"{decision['per_batch50_us']:.1f} us per batch of 50 ({decision['per_batch50_us'] / 50:.2f} us per drone)")
+    for v in summary.values():  # strict JSON: no Infinity
+        if not np.isfinite(v["median_seconds_to_band"]):
+            v["median_seconds_to_band"] = None
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({"runs": runs, "summary": summary, "decision": decision, "budget_s": args.budget,
                                           "judging_episodes": args.episodes, "dp_cost": dp_eval.mean}, indent=1))
