@@ -80,9 +80,15 @@ def _start_long_mission(tmp_path, wait_until):
     proc = subprocess.Popen([*CLI, "--drones", "2", "--steps", "5000", "--record-dir", str(record), "--run-dir", str(run)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     sim_log = run / "logs" / "sim_node.log"
-    wait_until(lambda: sim_log.is_file() and "mission started" in sim_log.read_text(), timeout=120, what="mission start")
-    wait_until(lambda: (record / "metadata.yaml").is_file() and sum(bag.BagReader(record).count().values()) > 20,
-               timeout=30, what="the recorder flushing messages")
+    try:
+        wait_until(lambda: sim_log.is_file() and "mission started" in sim_log.read_text(), timeout=120,
+                   what="mission start")
+        wait_until(lambda: (record / "metadata.yaml").is_file() and sum(bag.BagReader(record).count().values()) > 20,
+                   timeout=30, what="the recorder flushing messages")
+    except BaseException:
+        proc.kill()  # a 5000-step mission must not outlive a failed start (its children follow: parent-death signal)
+        proc.wait()
+        raise
     return proc, record, run
 
 
@@ -104,9 +110,11 @@ def test_interrupted_runner_leaves_no_child_and_a_finished_bag(tmp_path, wait_un
 
 def test_sigkilled_runner_takes_its_children_along(tmp_path, wait_until):
     proc, record, run = _start_long_mission(tmp_path, wait_until)
-    pids = _children(run)
-    proc.kill()  # no teardown code runs: the kernel's parent-death signal must do it
-    proc.wait(timeout=10)
+    try:
+        pids = _children(run)
+    finally:
+        proc.kill()  # no teardown code runs: the kernel's parent-death signal must do it
+        proc.wait(timeout=10)
     wait_until(lambda: not any(_pid_alive(p) for p in pids), timeout=30, what="every child gone")
     assert bag.BagReader(record).incomplete == []  # the recorder finished the bag on SIGTERM
 
