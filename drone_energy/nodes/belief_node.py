@@ -56,10 +56,6 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
 )
 
 
-#: The watchdog never re-arms for less than this (a deadline just passed is handled on the next wake-up).
-WATCHDOG_MIN_WAIT_NS = 1_000_000
-
-
 class BeliefNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("belief_node", **kwargs)
@@ -99,6 +95,9 @@ class BeliefNode(Node):
         # not wake up between readings (a polling watchdog put its wake-ups into the reading-to-command tail).
         self.watchdog = self.create_timer(period, self.on_watchdog, clock=steady)
         self.watchdog.cancel()
+        # Never re-armed sooner than the old polling period: steps long past (e.g. virtual stamps with
+        # miss_after > 0) are caught up max_gap_steps per wake-up at that pace, not in a busy loop.
+        self.watchdog_min_wait_ns = int(round(min(0.05, period / 4) * 1e9))
         self.create_timer(float(get("diagnostics_period")), self.publish_diagnostics, clock=steady)
         self._arm_watchdog(self.get_clock().now().nanoseconds)  # a fixed mission_start has deadlines already
         self.get_logger().info(
@@ -130,7 +129,7 @@ class BeliefNode(Node):
         if deadline is None:
             self.watchdog.cancel()
             return
-        self.watchdog.timer_period_ns = max(WATCHDOG_MIN_WAIT_NS, deadline - now_ns)
+        self.watchdog.timer_period_ns = max(self.watchdog_min_wait_ns, deadline - now_ns)
         self.watchdog.reset()
 
     def process(self, msg: BatteryState, now_ns: int) -> list[Decision]:

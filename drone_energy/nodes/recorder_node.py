@@ -201,7 +201,8 @@ class RecorderNode(Node):
             offered = [i.qos_profile for i in infos]
             current, best = self.qos[topic], subscription_qos(offered, self.depth)
             if not all(compatible(current, p) for p in offered):
-                # an incompatible subscription has matched no one, so it has received nothing
+                # Incompatible with some publisher (e.g. best effort): it got nothing from those. With a mix of
+                # publishers, what the compatible ones send during the switch may be lost.
                 self.destroy_subscription(self.subs[topic])
                 self._subscribe(topic, msgtype, best)
                 self.get_logger().info(f"{topic}: re-subscribed for the offered QoS ({qos_name(best)})")
