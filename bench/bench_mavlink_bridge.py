@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import statistics
-import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
 
 from mavlink_harness import Probe, bridge_args, free_port  # noqa: E402
 
+from drone_energy.supervisor import Supervisor  # noqa: E402
 from msg_adapters import mavlink as mav  # noqa: E402
 from sim.autopilot_emulator import Emulator, EmulatorConfig  # noqa: E402
 
@@ -56,8 +56,9 @@ def main() -> int:
     emu = Emulator(EmulatorConfig(tcp_port=port, seed=1, initial_level=30.0, step_period=100.0, rtl_duration=0.3,
                                   land_duration=0.3, takeoff_duration=0.3, heartbeat_period=0.2)).start()
     probe = Probe("/drone_bench")
-    bridge = subprocess.Popen(bridge_args("/drone_bench", f"tcp:127.0.0.1:{port}", resume="takeoff"),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    logs = tempfile.TemporaryDirectory(prefix="bench_mavlink_")
+    sup = Supervisor(logs.name)  # its child dies with this process, even when it is SIGKILLed
+    sup.start("mavlink_bridge", bridge_args("/drone_bench", f"tcp:127.0.0.1:{port}", resume="takeoff"))
     to_rtl, to_reset, whole = [], [], []
     try:
         wait(lambda: probe.diag().get("link_state") == "UP" and probe.cmd.get_subscription_count() > 0, 30)
@@ -76,11 +77,8 @@ def main() -> int:
             to_reset.append(reset_at - landed)
             whole.append(emu.commands_of(mav.CMD_NAV_TAKEOFF)[-1][0] - rtl_at)
     finally:
-        bridge.send_signal(signal.SIGINT)
-        try:
-            bridge.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(bridge.pid, signal.SIGKILL)
+        sup.stop_all()  # SIGINT, then SIGKILL of its group after the grace period
+        logs.cleanup()
         probe.close()
         emu.stop()
     print(f"{len(to_rtl)} cycles on loopback (TCP), poll period 20 ms, autopilot HEARTBEAT every 0.2 s")

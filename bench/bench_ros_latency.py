@@ -29,8 +29,8 @@ import math
 import os
 import signal
 import statistics
-import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,6 +38,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drone_energy.domain import claim_domain
+from drone_energy.supervisor import Child, Supervisor
 
 EXE = Path(sys.prefix) / "lib" / "drone_energy" / "belief_node"
 SEC = 1_000_000_000
@@ -82,11 +83,12 @@ def latency(qos: str, readings: int, rate: float, fifo: int = 0, warmup: int = 1
         set_fifo(0)
 
 
-def handshake(node, ex, pub, got: list[int], ns: str, node_proc: subprocess.Popen, timeout: float = 60.0) -> None:
+def handshake(node, ex, pub, got: list[int], ns: str, belief_node: Child, timeout: float = 60.0) -> None:
     """Publish until the node answers, then reset its mission, so that the measured readings are steps 0, 1, ...
 
-    The probe can count a match before the node's reader has matched the probe's writer (discovery
-    is asymmetric); a best-effort reading sent in that gap is dropped for good.
+    This is also the wait for the node to come up: the probe can count a match before the node's
+    reader has matched the probe's writer (discovery is asymmetric), and a best-effort reading sent
+    in that gap is dropped for good.
     """
     from sensor_msgs.msg import BatteryState
     from std_srvs.srv import Trigger
@@ -98,8 +100,8 @@ def handshake(node, ex, pub, got: list[int], ns: str, node_proc: subprocess.Pope
     deadline = time.monotonic() + timeout
     k = 0
     while not got:
-        if time.monotonic() > deadline or node_proc.poll() is not None:
-            raise RuntimeError(f"belief_node answered none of {k} readings in {timeout:.0f} s")
+        if time.monotonic() > deadline or not belief_node.alive():
+            raise RuntimeError(f"belief_node answered none of {k} readings in {timeout:.0f} s:\n{belief_node.log_tail()}")
         fill_battery_state(msg, time.time_ns() + k * SEC, 0.6, math.nan)
         pub.publish(msg)
         k += 1
@@ -118,6 +120,21 @@ def handshake(node, ex, pub, got: list[int], ns: str, node_proc: subprocess.Pope
 
 
 def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> dict:
+
+
+    # A namespace of its own: a belief_node left over from a killed run (same domain id, later reused)
+    # must not answer in this one's place.
+    ns = f"/bench_{os.getpid()}_{time.monotonic_ns()}"
+    chrt = ["chrt", "-f", str(fifo)] if fifo else []
+    argv = [*chrt, str(EXE), "--ros-args", "-r", f"__ns:={ns}", "-p", f"battery_qos:={qos}", "-p", "miss_after:=0.0",
+            "-p", "qos_depth:=10"]
+    with tempfile.TemporaryDirectory(prefix="bench_latency_") as logs, Supervisor(logs) as sup:
+        # The supervisor's child dies with this process, even when it is SIGKILLed.
+        belief_node = sup.start("belief_node", argv)
+        return _measure(qos, readings, rate, warmup, ns, belief_node)
+
+
+def _measure(qos: str, readings: int, rate: float, warmup: int, ns: str, belief_node: Child) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -126,14 +143,6 @@ def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> di
 
     from msg_adapters.battery import fill_battery_state
 
-    # A namespace of its own: a belief_node left over from a killed run (same domain id, later reused)
-    # must not answer in this one's place.
-    ns = f"/bench_{os.getpid()}_{time.monotonic_ns()}"
-    chrt = ["chrt", "-f", str(fifo)] if fifo else []
-    node_proc = subprocess.Popen(
-        [*chrt, str(EXE), "--ros-args", "-r", f"__ns:={ns}", "-p", f"battery_qos:={qos}", "-p", "miss_after:=0.0",
-         "-p", "qos_depth:=10"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("latency_probe", context=ctx)
@@ -142,14 +151,9 @@ def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> di
     pub_qos = qos_profile_sensor_data if qos == "sensor_data" else QoSProfile(depth=10)
     pub = node.create_publisher(BatteryState, f"{ns}/battery_state", pub_qos)
     got: list[int] = []
-    sub = node.create_subscription(Float32, f"{ns}/recharge_cmd", lambda m: got.append(time.perf_counter_ns()), 100)
+    node.create_subscription(Float32, f"{ns}/recharge_cmd", lambda m: got.append(time.perf_counter_ns()), 100)
     try:
-        deadline = time.monotonic() + 60
-        while not (pub.get_subscription_count() and sub.get_publisher_count()):  # matched both ways
-            ex.spin_once(timeout_sec=0.05)
-            if time.monotonic() > deadline or node_proc.poll() is not None:
-                raise RuntimeError("belief_node did not come up")
-        handshake(node, ex, pub, got, ns, node_proc)
+        handshake(node, ex, pub, got, ns, belief_node)
         base = time.time_ns()
         total = warmup + readings
         samples: list[int] = []
@@ -182,12 +186,6 @@ def _latency(qos: str, readings: int, rate: float, fifo: int, warmup: int) -> di
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-        node_proc.send_signal(signal.SIGINT)
-        try:
-            node_proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(node_proc.pid, signal.SIGKILL)
-            node_proc.wait()
 
 
 def compute(policy: str, readings: int, repeats: int) -> dict:
