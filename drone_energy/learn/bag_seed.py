@@ -83,7 +83,7 @@ def _why_not(m: Mission, p: ModelParams) -> str | None:
 def episodes_from_missions(ms: list[Mission], p: ModelParams, obs_mode: str, mapping: str) -> Seeding:
     """Transitions of the usable missions, grouped by length."""
     out = Seeding()
-    usable: dict[int, list[Mission]] = {}
+    usable: dict[int, list[tuple[Mission, np.ndarray]]] = {}  # length -> (mission, its per-step costs)
     for m in ms:
         key = f"{m.namespace}#{m.index}"
         why = _why_not(m, p)
@@ -94,11 +94,11 @@ def episodes_from_missions(ms: list[Mission], p: ModelParams, obs_mode: str, map
         if why is not None:
             out.skipped[key] = why
         else:
-            usable.setdefault(m.steps, []).append(m)
+            usable.setdefault(m.steps, []).append((m, np.where(np.isnan(model), recorded, model)))
     for length, group in sorted(usable.items()):
         ep = _lockstep(group, p, obs_mode, mapping)
         bad = ~np.all(np.abs(charge_from_output(mapping, ep.ref * FULL, ep.u) - ep.charge) <= ROUND_TRIP, axis=1)
-        for m, b in zip(group, bad, strict=True):
+        for (m, _), b in zip(group, bad, strict=True):
             key = f"{m.namespace}#{m.index}"
             if b:
                 out.skipped[key] = f"a recorded charge the {mapping!r} mapping cannot express"
@@ -111,14 +111,11 @@ def episodes_from_missions(ms: list[Mission], p: ModelParams, obs_mode: str, map
     return out
 
 
-def _lockstep(group: list[Mission], p: ModelParams, obs_mode: str, mapping: str) -> Episodes:
-    readings = np.array([m.readings() for m in group])
-    charges = np.array([m.charges() for m in group])
-    costs = []
-    for m in group:
-        recorded, model = step_costs(m, p)
-        costs.append(np.where(np.isnan(model), recorded, model))
-    return episodes_from_arrays(readings, charges, np.array(costs), p, obs_mode, mapping)
+def _lockstep(group: list[tuple[Mission, np.ndarray]], p: ModelParams, obs_mode: str, mapping: str) -> Episodes:
+    readings = np.array([m.readings() for m, _ in group])
+    charges = np.array([m.charges() for m, _ in group])
+    costs = np.array([c for _, c in group])
+    return episodes_from_arrays(readings, charges, costs, p, obs_mode, mapping)
 
 
 def episodes_from_arrays(readings: np.ndarray, charges: np.ndarray, costs: np.ndarray, p: ModelParams,
