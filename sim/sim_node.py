@@ -114,7 +114,6 @@ class SimNode(Node):
         self.reset_nodes = bool(get("reset_nodes"))
         self.extra_subscribers = int(get("extra_subscribers"))
 
-        self.stragglers = np.zeros(self.n, dtype=np.int64)
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
         self.charges = np.full(self.n, np.nan)
@@ -262,7 +261,6 @@ class SimNode(Node):
         t = self.plant.t
         missing = np.isnan(self.charges)
         if missing.any():
-            self.stragglers += missing
             for i in np.flatnonzero(missing):
                 self.straggler_steps[i].append(t)
             names = ", ".join(self.names[i] for i in np.flatnonzero(missing))
@@ -296,7 +294,7 @@ class SimNode(Node):
         drones = [
             {"drone": ns, "discounted_cost": float(p.discounted[i]), "undiscounted_cost": float(p.undiscounted[i]),
              "failures": int(p.failures[i]), "critical_events": int(p.critical[i]), "recharges": int(p.recharges[i]),
-             "stragglers": int(self.stragglers[i]), "straggler_steps": self.straggler_steps[i],
+             "stragglers": len(self.straggler_steps[i]), "straggler_steps": self.straggler_steps[i],
              "late_decisions": int(self.late[i])}
             for i, ns in enumerate(self.names)
         ]
