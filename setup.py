@@ -17,8 +17,9 @@ INSTALL_REQUIRES = [
     "torch==2.13.0",  # the CPU build on disk; a looser pin pulls a multi-GB CUDA build
     "numpy",
     "scipy",
-    "mcap",
-    "mcap-ros2-support",
+    "mcap>=1.6",  # Writer.flush() (the recorder's crash-safe chunks) appeared in 1.6
+    "mcap-ros2-support>=0.5",  # DecoderFactory, the public decoding API (bag.BagReader)
+    "pyulog>=1.0",  # PX4 ULog flight logs (drone_energy.logs.ulog)
     "pymavlink",
     "pyserial",  # pymavlink's serial links (mavlink_bridge connection:=/dev/ttyUSB0)
     "pyyaml",

@@ -7,6 +7,11 @@ their dependencies (read from the `.msg` files of the ament share directory,
 so no ROS import is needed), CDR message data, and channel metadata
 `offered_qos_profiles` (rosbag2's YAML).
 
+Reading: a finished file through mcap's public seeking reader (`make_reader`,
+its summary and chunk index, CRCs checked); a file a crash left without a
+footer record by record (`StreamReader`, up to the first torn record);
+messages decoded by mcap_ros2's `DecoderFactory` from the stored schema.
+
 Durability: messages go into chunks; `flush()` closes the open chunk, writes
 it and fsyncs (metadata.yaml is replaced atomically every few seconds). After a crash (kill -9)
 every message of a flushed chunk is readable by `BagReader`, which tolerates a
@@ -24,7 +29,6 @@ import math
 import os
 import re
 import shutil
-import struct
 import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping
@@ -34,11 +38,14 @@ from typing import Any
 
 import yaml
 from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import MCAP0_MAGIC as MAGIC
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
+from mcap_ros2.decoder import DecoderFactory
 
 from drone_energy.errors import DroneEnergyError
 
@@ -530,7 +537,37 @@ class _FileScan:
 
 
 def _scan_file(path: Path) -> _FileScan:
-    """Every record up to the end, or up to the first incomplete or corrupt one."""
+    """Every message of a file: a finished one through its index, an unfinished one record by record."""
+    try:
+        with open(path, "rb") as f:
+            indexed = _read_indexed(path, f)
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return indexed if indexed is not None else _scan_stream(path)
+
+
+def _read_indexed(path: Path, f: Any) -> _FileScan | None:
+    """A finished file (footer and summary) through mcap's public seeking reader; None if it has no summary."""
+    try:
+        reader = make_reader(f, validate_crcs=True)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    except Exception:  # noqa: BLE001 - no readable summary (a crash): the stream scan takes over
+        return None
+    if header.profile != "ros2":
+        raise BagError(f"{path}: MCAP profile is {header.profile!r}, not ros2")
+    if summary is None:
+        return None
+    try:
+        messages = [m for _, _, m in reader.iter_messages(log_time_order=True)]
+        metadata = {rec.name: dict(rec.metadata) for rec in reader.iter_metadata()}
+    except Exception:  # noqa: BLE001 - an index that does not match the data: read it record by record
+        return None
+    return _FileScan(path, dict(summary.schemas), dict(summary.channels), messages, True, "", metadata)
+
+
+def _scan_stream(path: Path) -> _FileScan:
+    """Every record up to the end, or up to the first incomplete or corrupt one (a file a crash left open)."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: list[Message] = []
@@ -539,9 +576,9 @@ def _scan_file(path: Path) -> _FileScan:
     error = ""
     with open(path, "rb") as f:
         data = f.read()
-    end = _complete_prefix(data)
+    stream = io.BytesIO(data)
     try:
-        reader = StreamReader(io.BytesIO(data[:end]), emit_chunks=True, validate_crcs=True)
+        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True)
         for rec in reader.records:
             if isinstance(rec, Header):
                 if rec.profile != "ros2":
@@ -559,27 +596,13 @@ def _scan_file(path: Path) -> _FileScan:
     except BagError:
         raise
     except EndOfFile:
-        if end < len(data):
-            error = f"torn record at byte {end} of {len(data)}"
+        # The reader needed more bytes than the file has: the last record is torn.
+        if not finished and len(data) > len(MAGIC):
+            error = f"torn record at the end of {len(data)} bytes"
     except Exception as exc:  # noqa: BLE001 - any decoding failure ends the readable part
         error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    messages.sort(key=lambda m: m.log_time)
     return _FileScan(path, schemas, channels, messages, finished, error, metadata)
-
-
-def _complete_prefix(data: bytes) -> int:
-    """Length of the longest prefix made of whole records (magic, then opcode+length+body)."""
-    pos = len(MAGIC)
-    if data[:pos] != MAGIC:
-        return 0
-    n = len(data)
-    while pos + 9 <= n:
-        (length,) = struct.unpack_from("<Q", data, pos + 1)
-        if pos + 9 + length > n:
-            break
-        pos += 9 + length
-        if data[pos - 9 - length] == 0x02:  # footer: the closing magic follows
-            return min(n, pos + len(MAGIC))
-    return pos
 
 
 def _take(rec: object, schemas: dict, channels: dict, messages: list) -> None:
@@ -644,7 +667,7 @@ class BagReader:
     def records(self, topics: Iterable[str] | None = None) -> Iterator[Record]:
         wanted = set(topics) if topics is not None else None
         for s in self.scans:
-            for m in sorted(s.messages, key=lambda m: m.log_time):
+            for m in s.messages:  # in log-time order (sorted when read)
                 ch = s.channels.get(m.channel_id)
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
@@ -660,14 +683,19 @@ class BagReader:
                 )
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[Record, Any]]:
-        """(record, decoded message) pairs, decoded by mcap_ros2 from the stored schema."""
-        from mcap_ros2._dynamic import generate_dynamic
-
+        """(record, decoded message) pairs, decoded from the stored schema by mcap_ros2's DecoderFactory."""
+        factory = DecoderFactory()
         decoders: dict[tuple[str, str], Any] = {}
         for r in self.records(topics):
             key = (r.msgtype, r.definition)
             if key not in decoders:
-                decoders[key] = generate_dynamic(r.msgtype, r.definition)[r.msgtype]
+                # The factory caches by schema id, which differs per file: one Schema per (type, text).
+                schema = Schema(id=len(decoders) + 1, name=r.msgtype, encoding=SchemaEncoding.ROS2,
+                                data=r.definition.encode())
+                decoder = factory.decoder_for(MessageEncoding.CDR, schema)
+                if decoder is None:
+                    raise BagError(f"{r.topic}: no ROS 2 decoder for type {r.msgtype!r}")
+                decoders[key] = decoder
             yield r, decoders[key](r.data)
 
     def count(self) -> dict[str, int]:

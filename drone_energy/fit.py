@@ -15,6 +15,17 @@ theta = (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) (L-BFGS on log standard
 deviations) from moment-based starting values, and reports standard errors
 from the inverse of the observed information (a finite-difference Hessian of
 the negative log-likelihood at the optimum).
+
+A charge of unknown amount (NaN in `actions`: a recharge detected in a log,
+not commanded) restarts that drone's filter from a flat prior: the first
+reading after it carries no information on theta (its term is left out),
+the next ones are predicted from it as usual (exact diffuse initialization).
+
+`goodness` checks the fit on its standardized innovations
+e_t = (y_t - m_t) / sqrt(P_t + sigma_eta^2), independent N(0, 1) when the
+model holds: their mean, variance, lag-1 autocorrelation, skewness, excess
+kurtosis and trend over the flight, each with its sampling SE, and a plain
+warning for each clear departure.
 """
 
 from __future__ import annotations
@@ -57,10 +68,17 @@ class Fit:
     converged: bool
     message: str
 
+    def interval(self, key: str, z: float = 1.96) -> tuple[float, float]:
+        """The Wald interval estimate +/- z SE (a standard deviation's kept >= 0)."""
+        e, se = self.estimates[key], self.stderr[key]
+        lo = e - z * se
+        return (max(lo, 0.0) if key.startswith(("sd_", "initial_sd")) else lo), e + z * se
+
     def summary(self) -> dict:
         return {
             "estimates": self.estimates,
             "stderr": self.stderr,
+            "interval95": {k: list(self.interval(k)) for k in self.estimates},
             "log_likelihood": self.log_likelihood,
             "drones": self.drones,
             "readings": self.readings,
@@ -74,8 +92,8 @@ def _check(readings: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.nd
     a = np.atleast_2d(np.asarray(actions, dtype=float))
     if y.shape != a.shape:
         raise FitError(f"readings {y.shape} and actions {a.shape} must have the same shape (drones, steps)")
-    if not np.isfinite(a).all():
-        raise FitError("every step needs its commanded charge (actions must be finite)")
+    if np.isinf(a).any():
+        raise FitError("charges must be finite (NaN: a charge of unknown amount)")
     return y, a
 
 
@@ -86,21 +104,45 @@ def with_values(base: ModelParams, values: np.ndarray) -> ModelParams:
     return base.replace(**v)
 
 
-def log_likelihood(p: ModelParams, readings: np.ndarray, actions: np.ndarray) -> float:
-    """Exact Gaussian log-likelihood of the readings given the charges, by the core Kalman filter."""
-    y, a = _check(readings, actions)
+def _filter(p: ModelParams, y: np.ndarray, a: np.ndarray, keep: bool = False
+            ) -> tuple[float, np.ndarray | None]:
+    """Log-likelihood and (keep) the standardized innovations (NaN where no reading counts)."""
     r = p.sd_observation**2
     b = belief.prior(p, (y.shape[0],))
+    diffuse = np.zeros(y.shape[0], dtype=bool)  # after a charge of unknown amount, until a reading
+    innov = np.full(y.shape, math.nan) if keep else None
     total = 0.0
     for t in range(y.shape[1]):
         if t > 0:
-            b = belief.predict(p, b, a[:, t - 1])
+            unknown = np.isnan(a[:, t - 1])
+            b = belief.predict(p, b, np.where(unknown, 0.0, a[:, t - 1]))
+            diffuse |= unknown
         seen = np.isfinite(y[:, t])
-        s = b.var[seen] + r
-        v = y[seen, t] - b.mean[seen]
+        use = seen & ~diffuse
+        s = b.var[use] + r
+        v = y[use, t] - b.mean[use]
         total += float(-0.5 * np.sum(np.log(2 * math.pi * s) + v * v / s))
+        if innov is not None:
+            innov[use, t] = v / np.sqrt(s)
         b = belief.correct(b.mean, b.var, y[:, t], p.sd_observation)
-    return total
+        restart = seen & diffuse  # the posterior from a flat prior and y_t: N(y_t, sigma_eta^2)
+        b = belief.Belief(np.where(restart, y[:, t], b.mean), np.where(restart, r, b.var))
+        diffuse &= ~seen
+    return total, innov
+
+
+def log_likelihood(p: ModelParams, readings: np.ndarray, actions: np.ndarray) -> float:
+    """Exact Gaussian log-likelihood of the readings given the charges, by the core Kalman filter."""
+    y, a = _check(readings, actions)
+    return _filter(p, y, a)[0]
+
+
+def innovations(p: ModelParams, readings: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Standardized one-step prediction errors (drones, steps); NaN where no reading counts."""
+    y, a = _check(readings, actions)
+    out = _filter(p, y, a, keep=True)[1]
+    assert out is not None
+    return out
 
 
 def _start(y: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -184,3 +226,24 @@ def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = No
         converged=bool(res.success),
         message=str(res.message),
     )
+
+
+def smooth(p: ModelParams, readings: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Smoothed levels E[x_t | all readings] (Rauch-Tung-Striebel on the core filter); actions finite."""
+    y, a = _check(readings, actions)
+    if np.isnan(a).any():
+        raise FitError("smoothing needs every charge's amount (estimate the detected ones)")
+    n, steps = y.shape
+    mf, pf, mp, pp = (np.empty((n, steps)) for _ in range(4))
+    b = belief.prior(p, (n,))
+    for t in range(steps):
+        if t > 0:
+            b = belief.predict(p, belief.Belief(mf[:, t - 1], pf[:, t - 1]), a[:, t - 1])
+        mp[:, t], pp[:, t] = b.mean, b.var
+        b = belief.correct(b.mean, b.var, y[:, t], p.sd_observation)
+        mf[:, t], pf[:, t] = b.mean, b.var
+    ms = mf.copy()
+    for t in range(steps - 2, -1, -1):
+        gain = np.divide(pf[:, t], pp[:, t + 1], out=np.zeros(n), where=pp[:, t + 1] > 0)
+        ms[:, t] = mf[:, t] + gain * (ms[:, t + 1] - mp[:, t + 1])
+    return ms

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from drone_energy.bag import BagReader
-from msg_adapters.runtime import parse_belief, parse_true_level
+from drone_energy.layouts import parse_belief, parse_true_level
 
 TOPIC = re.compile(r"^(?P<ns>/.+)/(?P<name>battery_state|recharge_cmd|belief|true_level)$")
 
@@ -103,10 +103,11 @@ def load(paths: Iterable[str | Path]) -> dict[str, DroneLog]:
     for log in logs.values():
         for seq in (log.battery, log.beliefs, log.commands, log.truth):
             seq.sort(key=lambda x: x[0])
-    return dict(sorted(logs.items(), key=lambda kv: _natural(kv[0])))
+    return dict(sorted(logs.items(), key=lambda kv: natural(kv[0])))
 
 
-def _natural(name: str) -> list:
+def natural(name: str) -> list:
+    """Sort key: names with their numbers compared as numbers (/drone_2 before /drone_10)."""
     return [int(x) if x.isdigit() else x for x in re.split(r"(\d+)", name)]
 
 

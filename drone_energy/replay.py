@@ -14,6 +14,19 @@ cost is reported, and each step's recorded cost is checked against
 
 Steps missing from the recording (lost messages) are counted as gaps; the
 controller is re-synchronized on the next recorded belief.
+
+On a recording without belief messages (another planner's or a pilot's
+flight: `drone_energy.logs` missions from readings), `what_if` runs our
+controller on the recorded readings and sets what it would have done beside
+what was recorded. The battery's true levels are estimated by the smoother
+(`fit.smooth`, recorded charges, estimated where detected); each step's
+consumption D_t and reading error e_t = y_t - x_t are then held fixed, the
+same draws for both (common random numbers from the data), and our
+controller's flight follows the model's dynamics from our charges
+(x_{t+1} = max(0, x_t + a_t - D_t), reading x_t + e_t, missed where the
+recording missed one). Both get the model's cost (`model.step_cost`,
+discounted), critical steps (level below x_safe after the step) and
+failures (below 0).
 """
 
 from __future__ import annotations
@@ -23,8 +36,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drone_energy.fit import smooth
 from drone_energy.mission import DroneLog, Mission, missions
-from drone_energy.model import ModelParams, step_cost
+from drone_energy.model import ModelParams, next_level, step_cost
 from drone_energy.onboard import DroneController
 from drone_energy.policies import Policy
 from msg_adapters.battery import OcvCurve, read_battery_state
@@ -163,3 +177,68 @@ def replay(logs: dict[str, DroneLog], params: ModelParams, policy: Policy, silen
         for m in missions(log):
             out.append(replay_mission(m, params, policy, silence_steps, percents))
     return out
+
+
+# --------------------------------------------------------------------------- what if (foreign data)
+
+
+@dataclass
+class Outcome:
+    """One way of flying a recorded mission, under the model."""
+
+    charges: list[tuple[int, float]]  # (step, % added)
+    cost: float  # discounted model cost
+    critical: int  # steps ending below x_safe
+    failures: int  # steps ending below 0
+
+    def summary(self) -> dict:
+        return {"charges": len(self.charges), "charged": float(sum(a for _, a in self.charges)),
+                "charge_steps": [k for k, _ in self.charges], "cost": self.cost, "critical": self.critical,
+                "failures": self.failures}
+
+
+@dataclass
+class WhatIf:
+    name: str
+    index: int
+    steps: int
+    recorded: Outcome
+    ours: Outcome
+    levels: np.ndarray = field(repr=False)  # smoothed recorded levels
+    ours_levels: np.ndarray = field(repr=False)
+
+    def summary(self) -> dict:
+        return {"name": self.name, "index": self.index, "steps": self.steps, "recorded": self.recorded.summary(),
+                "ours": self.ours.summary()}
+
+
+def _fly(params: ModelParams, x0: float, d: np.ndarray, actions: np.ndarray) -> tuple[Outcome, np.ndarray]:
+    x, w = float(x0), 1.0
+    cost, critical, failures, levels, charges = 0.0, 0, 0, [], []
+    for t, (a, dt) in enumerate(zip(actions, d, strict=True)):
+        levels.append(x)
+        after = x + a - dt
+        cost += w * float(step_cost(params, x, a, dt))
+        critical += after < params.x_safe
+        failures += after < 0
+        if a > 0:
+            charges.append((t, float(a)))
+        x, w = float(next_level(x, a, dt)), w * params.discount
+    return Outcome(charges, cost, int(critical), int(failures)), np.array(levels)
+
+
+def what_if(flight, params: ModelParams, policy: Policy, silence_steps: int = 5) -> WhatIf:
+    """Our controller on a recorded mission's readings, beside what was recorded (module doc)."""
+    y, a = flight.readings(), flight.estimated
+    x = smooth(params, y, a)[0]
+    d = np.append(x[:-1] + a[:-1] - x[1:], params.mean_consumption)  # D_t; the last step's is unseen
+    e = y - x
+    recorded, levels = _fly(params, x[0], d, a)
+    ctl = DroneController(params, policy, silence_steps=silence_steps, keep=False)
+    ours_a = np.zeros(flight.steps)
+    level = float(x[0])
+    for t in range(flight.steps):
+        ours_a[t] = ctl.decide(level + e[t] if math.isfinite(y[t]) else None).charge
+        level = float(next_level(level, ours_a[t], d[t]))
+    ours, ours_levels = _fly(params, x[0], d, ours_a)
+    return WhatIf(flight.name, flight.index, flight.steps, recorded, ours, levels, ours_levels)

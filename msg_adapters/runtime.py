@@ -19,8 +19,11 @@ from collections.abc import Mapping, Sequence
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe")
-TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")
+# The layouts are plain data in the core (offline readers parse bags without ROS).
+from drone_energy.layouts import BELIEF_FIELDS, TRUE_LEVEL_FIELDS, parse_belief, parse_true_level
+
+__all__ = ["BELIEF_FIELDS", "TRUE_LEVEL_FIELDS", "belief_msg", "diagnostic_status", "parse_belief",
+           "parse_true_level", "true_level_msg"]
 
 
 @functools.cache
@@ -33,14 +36,6 @@ def _pack(fields: tuple[str, ...], values: Sequence[float]) -> Float64MultiArray
     return Float64MultiArray(layout=_layout(fields), data=[float(v) for v in values])
 
 
-def _unpack(fields: Sequence[str], msg: Float64MultiArray) -> dict[str, float]:
-    label = msg.layout.dim[0].label if msg.layout.dim else ""
-    names = label.split("|") if label else list(fields)
-    if list(names[: len(fields)]) != list(fields) or len(msg.data) < len(fields):
-        raise ValueError(f"unexpected layout {label!r} with {len(msg.data)} values (expected {'|'.join(fields)})")
-    return dict(zip(names, msg.data, strict=False))
-
-
 def belief_msg(decision) -> Float64MultiArray:
     """An onboard.Decision as the `belief` topic's message."""
     d = decision
@@ -48,17 +43,8 @@ def belief_msg(decision) -> Float64MultiArray:
                                  d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0))
 
 
-def parse_belief(msg: Float64MultiArray) -> dict[str, float]:
-    """The `belief` message as {field: value}; `step` is exact (an integer in a float64)."""
-    return _unpack(BELIEF_FIELDS, msg)
-
-
 def true_level_msg(step: int, level: float, reading: float, cost: float) -> Float64MultiArray:
     return _pack(TRUE_LEVEL_FIELDS, (step, level, reading, cost))
-
-
-def parse_true_level(msg: Float64MultiArray) -> dict[str, float]:
-    return _unpack(TRUE_LEVEL_FIELDS, msg)
 
 
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}

@@ -6,6 +6,7 @@ import argparse
 import json
 import time
 
+from drone_energy.commands import recordings
 from drone_energy.commands.common import add_config_option, load
 from drone_energy.errors import ConfigError
 from drone_energy.policies import policy_from_spec
@@ -13,7 +14,8 @@ from drone_energy.policies import policy_from_spec
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="replay a recorded bag: diff decisions offline, or --publish it onto ROS topics")
-    p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (or .mcap file)")
+    p.add_argument("recordings", nargs="+", metavar="RECORDING",
+                   help="bag directory (or .mcap file); without belief topics also a dataflash .bin or ULog .ulg")
     add_config_option(p)
     p.add_argument("--policy", default="dp", metavar="P",
                    help="the belief_nodes' policy spec: dp, a table file, static:LOW,HIGH, ... (default dp)")
@@ -24,6 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--topics", nargs="*", metavar="T", help="--publish: only these topics")
     p.add_argument("--wait-subscribers", type=float, default=0.0, metavar="S",
                    help="--publish: wait up to S s until every topic has a subscriber")
+    recordings.add_options(p)
     p.set_defaults(func=run)
 
 
@@ -34,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.rate > 0:
             raise ConfigError(f"--rate must be > 0 (got {args.rate})")
         total = 0
-        for path in args.bags:
+        for path in args.recordings:
             n, seconds = play(path, args.rate, args.topics, args.wait_subscribers, progress=not args.json)
             total += n
             print(f"{path}: published {n} messages in {seconds:.2f} s (rate x{args.rate:g})")
@@ -46,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
     params, options = load(args)
     policy = policy_from_spec(args.policy, params, options)
     start = time.perf_counter()
-    logs = mission.load(args.bags)
+    rec = recordings.load(args)
+    if rec.flights:
+        return run_what_if(args, rec, params, policy, start)
+    logs = mission.load(args.recordings)
     results = replay.replay(logs, params, policy, args.silence_steps)
     seconds = time.perf_counter() - start
     steps = sum(r.steps for r in results)
@@ -54,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     gaps = sum(r.gaps for r in results)
     unparsed = sum(len(log.bad) for log in logs.values())
     out = {
-        "bags": args.bags, "policy": policy.name, "drones": len(logs), "missions": len(results), "steps": steps,
+        "bags": args.recordings, "policy": policy.name, "drones": len(logs), "missions": len(results), "steps": steps,
         "mismatches": bad, "gaps": gaps, "unparsed_messages": unparsed, "seconds": seconds,
         "per_mission": [r.summary() for r in results],
     }
@@ -77,3 +83,29 @@ def run(args: argparse.Namespace) -> int:
         print("no belief messages in the bag: nothing to replay")
         return 1
     return 1 if bad or gaps else 0
+
+
+def run_what_if(args: argparse.Namespace, rec, params, policy, start: float) -> int:
+    """Missions from readings: our controller beside what was recorded (replay.what_if)."""
+    from drone_energy.logs.charges import redetect
+    from drone_energy.replay import what_if
+
+    results = [what_if(redetect(f, params), params, policy, args.silence_steps) for f in rec.flights]
+    seconds = time.perf_counter() - start
+    if args.json:
+        print(json.dumps({"recordings": args.recordings, "policy": policy.name, "missions": len(results),
+                          "what_if": [r.summary() for r in results], "seconds": seconds}))
+        return 0
+    print(f"no belief topics: what {policy.name} would have done on the recorded readings, beside what was recorded "
+          f"(levels smoothed under the model; costs discounted, model {args.config or 'defaults'})")
+    print(f"{'vehicle':<14} {'#':>2} {'steps':>5} | {'recorded: charges':>17} {'% added':>8} {'critical':>8} "
+          f"{'failed':>6} {'cost':>9} | {'ours: charges':>13} {'% added':>8} {'critical':>8} {'failed':>6} {'cost':>9}")
+    for r in results:
+        a, b = r.recorded, r.ours
+        print(f"{r.name:<14} {r.index:>2} {r.steps:>5} | {len(a.charges):>17} {sum(x for _, x in a.charges):>8.1f} "
+              f"{a.critical:>8} {a.failures:>6} {a.cost:>9.2f} | {len(b.charges):>13} {sum(x for _, x in b.charges):>8.1f} "
+              f"{b.critical:>8} {b.failures:>6} {b.cost:>9.2f}")
+    tot = [sum(getattr(r, w).cost for r in results) for w in ("recorded", "ours")]
+    print(f"{len(results)} missions in {seconds:.2f} s: discounted cost recorded {tot[0]:.2f}, ours {tot[1]:.2f} "
+          f"({(tot[1] / tot[0] - 1) * 100 if tot[0] else 0.0:+.1f} %)")
+    return 0

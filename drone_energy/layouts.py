@@ -1,0 +1,44 @@
+"""The runtime's Float64MultiArray layouts as plain data (no ROS): field names and parsing.
+
+`belief` and `true_level` are std_msgs/Float64MultiArray with one dimension
+whose label lists the fields, so any tool can parse them by name:
+
+    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe
+    true_level:  step|level|reading|cost
+
+These layouts are a published interface (README "ROS 2 runtime"): append new
+fields at the end, never reorder. `msg_adapters.runtime` builds the ROS
+messages from these names; the offline readers (mission, replay) parse decoded
+messages with `unpack`, which needs only the label and the data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe")
+TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")
+
+
+def unpack(fields: Sequence[str], label: str, data: Sequence[float]) -> dict[str, float]:
+    """{field: value} from a layout label and its data; ValueError if the layout is not `fields`."""
+    names = label.split("|") if label else list(fields)
+    if list(names[: len(fields)]) != list(fields) or len(data) < len(fields):
+        raise ValueError(f"unexpected layout {label!r} with {len(data)} values (expected {'|'.join(fields)})")
+    return dict(zip(names, (float(v) for v in data), strict=False))
+
+
+def unpack_msg(fields: Sequence[str], msg: Any) -> dict[str, float]:
+    """`unpack` of any Float64MultiArray-shaped object (a rclpy message or a decoded bag message)."""
+    dims = msg.layout.dim
+    return unpack(fields, dims[0].label if dims else "", msg.data)
+
+
+def parse_belief(msg: Any) -> dict[str, float]:
+    """The `belief` message as {field: value}; `step` is exact (an integer in a float64)."""
+    return unpack_msg(BELIEF_FIELDS, msg)
+
+
+def parse_true_level(msg: Any) -> dict[str, float]:
+    return unpack_msg(TRUE_LEVEL_FIELDS, msg)

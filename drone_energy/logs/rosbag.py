@@ -1,0 +1,94 @@
+"""Battery series from a rosbag2 MCAP bag written by any tool (our recorder, rosbags, ros2 bag).
+
+Every topic of type sensor_msgs/msg/BatteryState (or those matching
+`battery_topic`, a shell glob) is one vehicle; its namespace is the topic's
+parent (`/drone_3/battery_state` -> `/drone_3`, `/mavros/battery` ->
+`/mavros`). Readings are decoded as the belief_node decodes them
+(`msg_adapters.battery.read_battery_state`: `percentage`, NaN or negative
+meaning unknown (MAVROS sends -0.01), then the voltage through the
+open-circuit-voltage curve; the stamp is header.stamp, the receive time when
+it is zero). The vehicle's recharge commands are `<ns>/<recharge_topic>`
+(std_msgs Float32 or Float64, % points to add) when recorded. A battery whose
+`power_supply_status` says CHARGING is on the ground: those periods are not
+flying (a charge at their end).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from pathlib import Path
+
+from drone_energy.bag import BagReader
+from drone_energy.logs.series import BatterySeries
+from drone_energy.mission import natural
+from msg_adapters.battery import OcvCurve, read_battery_state
+
+BATTERY_TYPE = "sensor_msgs/msg/BatteryState"
+COMMAND_TYPES = ("std_msgs/msg/Float32", "std_msgs/msg/Float64")
+#: sensor_msgs/BatteryState.POWER_SUPPLY_STATUS_CHARGING
+CHARGING = 1
+
+
+def _namespace(topic: str) -> str:
+    return topic.rsplit("/", 1)[0] or "/"
+
+
+def battery_topics(topics: dict[str, str], pattern: str | None = None) -> list[str]:
+    """The BatteryState topics of a bag (those matching `pattern` if given)."""
+    found = [t for t, ty in topics.items() if ty == BATTERY_TYPE and (pattern is None or fnmatch.fnmatchcase(t, pattern))]
+    return sorted(found, key=natural)  # /drone_2 before /drone_10
+
+
+def read(path: str | Path, battery_topic: str | None = None, recharge_topic: str = "recharge_cmd",
+         ocv: OcvCurve | None = None) -> list[BatterySeries]:
+    """One BatterySeries per battery topic of the bag."""
+    ocv = ocv or OcvCurve()
+    reader = BagReader(path)
+    topics = reader.topics
+    batteries = battery_topics(topics, battery_topic)
+    cmd_of: dict[str, str] = {}
+    for b in batteries:
+        c = recharge_topic if recharge_topic.startswith("/") else f"{_namespace(b).rstrip('/')}/{recharge_topic}"
+        if topics.get(c) in COMMAND_TYPES:
+            cmd_of[b] = c
+    rows: dict[str, dict] = {b: {"stamps": [], "pct": [], "arr": [], "status": [], "rej": {}} for b in batteries}
+    cmds: dict[str, list[tuple[int, float]]] = {c: [] for c in cmd_of.values()}
+    for rec, msg in reader.messages([*batteries, *cmds]):
+        if rec.topic in cmds:
+            cmds[rec.topic].append((rec.log_time, float(msg.data)))
+            continue
+        r = read_battery_state(msg, ocv, rec.log_time)
+        row = rows[rec.topic]
+        row["stamps"].append(r.stamp_ns)
+        row["pct"].append(float("nan") if r.percent is None else r.percent)
+        row["arr"].append(rec.log_time)
+        row["status"].append(int(msg.power_supply_status))
+        if r.reason is not None:
+            row["rej"][r.reason] = row["rej"].get(r.reason, 0) + 1
+    out = []
+    for b in batteries:
+        row = rows[b]
+        if not row["stamps"]:
+            continue
+        out.append(BatterySeries(
+            name=_namespace(b), source=f"rosbag {Path(path).name}:{b}", stamps=row["stamps"], percents=row["pct"],
+            arrival=row["arr"], commands=cmds[cmd_of[b]] if b in cmd_of else None,
+            flying=_not_charging(row["arr"], row["status"]), rejected=row["rej"]))
+    return out
+
+
+def _not_charging(times: list[int], status: list[int]) -> list[tuple[int, int]] | None:
+    """Intervals between CHARGING periods (None when the battery never says CHARGING)."""
+    if CHARGING not in status:
+        return None
+    out: list[tuple[int, int]] = []
+    start: int | None = None
+    for t, st in zip(times, status, strict=True):
+        if st != CHARGING and start is None:
+            start = t
+        elif st == CHARGING and start is not None:
+            out.append((start, t))
+            start = None
+    if start is not None:
+        out.append((start, times[-1] + 1))
+    return out

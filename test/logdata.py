@@ -1,0 +1,126 @@
+"""Recordings of simulated flights with known parameters, written by other tools than ours.
+
+* `write_rosbags_bag`: a rosbag2 MCAP bag written by the `rosbags` library
+  with only `/drone_<i>/battery_state` (and, optionally,
+  `/drone_<i>/recharge_cmd`), from the core's seeded draws under the optimal
+  table (`evaluate.simulate`). Some readings are not sent, some say
+  "unknown" (percentage NaN, voltage 0) and some give only the voltage
+  (percentage -0.01, as MAVROS does), so the extraction's conventions are
+  exercised; the simulation's channel decodes the very same fields
+  (`msg_adapters.battery.decode_percent`), so the controller in the
+  simulation saw exactly what the extraction reads back.
+
+    .venv/bin/python test/logdata.py     # regenerate test/data/ (the committed recordings)
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drone_energy import evaluate
+from drone_energy.model import ModelParams
+from drone_energy.policies import TablePolicy
+from drone_energy.solver import solve_exact
+from msg_adapters.battery import OcvCurve, decode_percent, gauge_fraction
+
+DATA = Path(__file__).resolve().parent / "data"
+T0 = 1_750_000_000 * 1_000_000_000
+TRUE = ModelParams(mean_consumption=3.0, sd_consumption=1.0, sd_observation=2.0, initial_mean=50.0, initial_sd=4.0)
+SENT, NOT_SENT, UNKNOWN, VOLTAGE_ONLY = 0, 1, 2, 3
+
+
+@dataclass
+class Simulated:
+    params: ModelParams
+    kinds: np.ndarray  # (drones, steps) how each step's reading was sent
+    percentage: np.ndarray  # the BatteryState fields sent (float32 values)
+    voltage: np.ndarray
+    trajectory: evaluate.Trajectory  # reading = what the controller saw (NaN: missed)
+
+
+def simulate(drones: int, steps: int, seed: int, params: ModelParams = TRUE, lost: float = 0.05) -> Simulated:
+    """A mission under the optimal table; the gauge's messages and what the controller decoded from them."""
+    rng = np.random.default_rng(seed + 10**6)
+    u = rng.random((drones, steps))
+    kinds = np.where(u < lost, NOT_SENT, np.where(u < 2 * lost, UNKNOWN, np.where(u < 3 * lost, VOLTAGE_ONLY, SENT)))
+    kinds[:, 0] = np.where(kinds[:, 0] == NOT_SENT, UNKNOWN, kinds[:, 0])  # step 0's stamp starts the step clock
+    ocv = OcvCurve()
+    pct = np.full((drones, steps), np.nan)
+    volt = np.zeros((drones, steps))
+    t = [0]
+
+    def channel(y: np.ndarray) -> np.ndarray:
+        k = kinds[:, t[0]]
+        frac = gauge_fraction(y)
+        v = np.float32(ocv.to_voltage(frac * 100.0)).astype(float)
+        p = np.where(k == SENT, frac, np.where(k == VOLTAGE_ONLY, float(np.float32(-0.01)), np.nan))
+        vv = np.where(k == VOLTAGE_ONLY, v, np.where(k == SENT, v, 0.0))
+        pct[:, t[0]], volt[:, t[0]] = p, vv
+        seen = []
+        for kind, pi, vi in zip(k, p, vv, strict=True):
+            value = decode_percent(float(pi), float(vi), ocv)[0] if kind != NOT_SENT else None
+            seen.append(math.nan if value is None else value)
+        t[0] += 1
+        return np.array(seen)
+
+    opt = TablePolicy.from_solution(solve_exact(params))
+    _, _, tr = evaluate.simulate(params, opt, evaluate.draw(params, drones, seed=seed, steps=steps), keep=True,
+                                 channel=channel)
+    return Simulated(params, kinds, pct, volt, tr)
+
+
+def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_seconds: float = 10.0) -> Path:
+    """Write the simulated mission as a rosbag2 MCAP bag with the rosbags library (not our writer)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    T = ts.types
+    battery, f32 = "sensor_msgs/msg/BatteryState", "std_msgs/msg/Float32"
+    drones, steps = sim.kinds.shape
+    period = int(round(step_seconds * 1e9))
+    empty = np.array([], dtype=np.float32)
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {}
+        for i in range(drones):
+            conns[i, "b"] = w.add_connection(f"/drone_{i}/battery_state", battery, typestore=ts)
+            if commands:
+                conns[i, "c"] = w.add_connection(f"/drone_{i}/recharge_cmd", f32, typestore=ts)
+        for k in range(steps):
+            for i in range(drones):
+                stamp = T0 + k * period
+                if sim.kinds[i, k] != NOT_SENT:
+                    sec, nsec = divmod(stamp, 1_000_000_000)
+                    msg = T[battery](
+                        header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+                                                        frame_id=f"drone_{i}"),
+                        voltage=float(sim.voltage[i, k]), temperature=math.nan, current=math.nan, charge=math.nan,
+                        capacity=math.nan, design_capacity=math.nan, percentage=float(sim.percentage[i, k]),
+                        power_supply_status=2, power_supply_health=1, power_supply_technology=3, present=True,
+                        cell_voltage=empty, cell_temperature=empty, location="", serial_number="")
+                    w.write(conns[i, "b"], stamp + 2_000_000, ts.serialize_cdr(msg, battery))
+                if commands:
+                    cmd = T[f32](data=float(np.float32(sim.trajectory.action[i, k])))
+                    w.write(conns[i, "c"], stamp + 5_000_000, ts.serialize_cdr(cmd, f32))
+    return path
+
+
+def main() -> None:
+    import shutil
+
+    DATA.mkdir(exist_ok=True)
+    sim = simulate(40, 50, seed=2026)
+    for name, cmds in (("rosbags_cmd", True), ("rosbags_battery_only", False)):
+        shutil.rmtree(DATA / name, ignore_errors=True)
+        write_rosbags_bag(DATA / name, sim, commands=cmds)
+        size = sum(f.stat().st_size for f in (DATA / name).iterdir())
+        print(f"{DATA / name}: {size / 1024:.0f} KiB", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
