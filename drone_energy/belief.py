@@ -95,6 +95,11 @@ def initial_one(p: ModelParams, reading: float) -> tuple[float, float]:
     return correct_one(float(p.initial_mean), float(p.initial_sd**2), reading, p.sd_observation)
 
 
+def predict_one(p: ModelParams, mean: float, var: float, action: float) -> tuple[float, float]:
+    """`predict` for one drone: (mean + a - Dbar, var + sigma_D^2), also the law of x + a - D."""
+    return _predicted(p, mean, var, action)
+
+
 def step_one(p: ModelParams, mean: float, var: float, action: float, reading: float) -> tuple[float, float]:
     """`step` for one drone: from (mean, var) at t-1, a_{t-1} and y_t."""
     mean, var = _predicted(p, mean, var, action)
