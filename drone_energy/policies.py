@@ -57,10 +57,13 @@ class TablePolicy:
     name: str = "dp"
     value: float | None = None
     method: str = ""
+    #: The safety constraint the table was solved under (None: the paper's objective), see `constraint_of`.
+    constraint: dict | None = None
 
     @classmethod
     def from_solution(cls, sol: Solution, name: str = "dp") -> TablePolicy:
-        return cls(np.array(sol.s), np.array(sol.S), np.array(sol.var_levels), sol.params, name, sol.value, sol.method)
+        return cls(np.array(sol.s), np.array(sol.S), np.array(sol.var_levels), sol.params, name, sol.value,
+                   sol.method, constraint_of(sol))
 
     def thresholds(self, t: np.ndarray | int, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(s, S) that apply at step t to beliefs of variance var."""
@@ -113,6 +116,7 @@ class TablePolicy:
             "model": self.params.to_dict(),
             "model_hash": self.params.hash(),
             "value": self.value,
+            "constraint": self.constraint,
             "s": enc(self.s),
             "S": enc(self.S),
             "var_levels": enc(self.var_levels),
@@ -141,7 +145,39 @@ class TablePolicy:
             raise PolicyFileError(f"{path}: corrupted policy file (S or var_levels not finite or above 100)")
         s = np.where(np.isnan(s), -np.inf, s)
         value = doc.get("value")
-        return cls(s, S, v, params, name=path.name, value=value, method=str(doc.get("method", "")))
+        constraint = doc.get("constraint")
+        eps = constraint.get("max_risk") if isinstance(constraint, dict) else None
+        if not (constraint is None or isinstance(constraint, dict)) or not (
+                eps is None or (isinstance(eps, (int, float)) and 0 < eps < 1)):
+            raise PolicyFileError(f"{path}: corrupted policy file (constraint must be null or a mapping "
+                                  "with max_risk in (0, 1))")
+        return cls(s, S, v, params, name=path.name, value=value, method=str(doc.get("method", "")),
+                   constraint=constraint)
+
+    @property
+    def max_risk(self) -> float | None:
+        """The per-step chance-constraint level eps the table was solved for (None: unconstrained)."""
+        return None if not self.constraint else self.constraint.get("max_risk")
+
+
+def constraint_of(sol: Solution) -> dict | None:
+    """The `constraint` record of a table file, from the solver's info (README "Safety")."""
+    info = sol.info
+    if "max_risk" in info:
+        return {
+            "kind": "per-step chance constraint",
+            "definition": "P(x_t + a_t - D_t < x_safe | belief N(m_t, sigma_t^2)) <= max_risk at every step",
+            "max_risk": info["max_risk"],
+            "z_min": [float(v) for v in np.asarray(info["z_min"])[:, 0]],
+        }
+    if "risk_price" in info:
+        return {
+            "kind": "mission risk budget (Lagrangian)",
+            "definition": "E[critical events per mission] <= risk_budget; step cost + risk_price * P(critical)",
+            "risk_price": info["risk_price"],
+            **{k: info[k] for k in ("risk_budget", "expected_critical_events") if k in info},
+        }
+    return None
 
 
 def read_document(path: Path, fmt: str, version: int, what: str, kind: str) -> dict[str, Any]:

@@ -8,6 +8,12 @@
   Besides the nominal variance schedule it tabulates (s, S) for inflated
   variances sigma_t^2 + j sigma_D^2 (j = 1..miss_levels), by one-step lookahead
   on the nominal continuation value, for predict-only steps.
+  Two safety options (README "Safety"; `risk`): `max_risk=eps` imposes the
+  per-step chance constraint as a floor y >= z_min,t on the post-decision mean
+  inside the backward induction (the constrained optimum: no-charge is allowed
+  only at x >= z_min,t, a charge goes to the best y in [max(x, z_min,t), 100]);
+  `risk_price=lam` adds lam * P(critical) per step, undiscounted, to the step
+  cost (the Lagrangian of the mission risk budget, searched in `safety`).
 * `solve_stationary`: the infinite-horizon discounted problem at the
   stationary variance, by value iteration (one (s, S) pair).
 * `solve_discretized`: the paper's Approach 4, grid {D, 2D, ..., 100} with
@@ -23,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import ndtr
 
-from drone_energy import belief
+from drone_energy import belief, risk
 from drone_energy.model import FULL, ModelParams, expected_holding_cost
 
 
@@ -110,22 +116,47 @@ class _Decision:
     s: float
     S: float
     structure_ok: bool
+    # With a floor f: V(x) = level - c x exactly for x < f (a forced charge to the best feasible
+    # level) and V jumps by `jump` <= 0 at f; `expected_next` integrates that jump exactly.
+    floor: float = -math.inf
+    level: float = math.nan
+    jump: float = 0.0
 
 
-def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int) -> _Decision:
-    """V(x) = -c x + min(G(x), K + min_{x < y <= 100} G(y)) and the (s, S) it implies."""
+def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: float = -math.inf) -> _Decision:
+    """V(x) = -c x + min(G(x), K + min_{x < y <= 100} G(y)) and the (s, S) it implies.
+
+    With a floor (z_min of the chance constraint) every post-decision level y must
+    be >= floor: no-charge is ruled out below it and a charge goes to the best y
+    in [max(x, floor), 100]. The floor itself is a candidate (G interpolated
+    there), else it would be met only to within one grid step.
+    """
     n = grid.size
-    reachable = g[: i100 + 1]
+    constrained = floor > -math.inf
+    if constrained:
+        g_floor = float(np.interp(floor, grid, g))
+        masked = np.where(grid >= floor, g, np.inf)
+    else:
+        masked = g
+    reachable = masked[: i100 + 1]
     # best_after[i] = min_{i < j <= i100} G[j]
     suffix = np.minimum.accumulate(reachable[::-1])[::-1]
     best_after = np.full(n, np.inf)
     best_after[:i100] = suffix[1:]
-    charge = p.fixed_cost + best_after < g
-    value = -p.unit_cost * grid + np.minimum(g, p.fixed_cost + best_after)
-
     j_star = int(np.argmin(reachable))
-    S = _refine_min(grid, reachable, j_star)
     g_min = float(reachable[j_star])
+    if constrained:
+        below = grid < floor
+        best_after[below] = np.minimum(best_after[below], g_floor)
+        if g_floor <= g_min:
+            S, g_min = floor, g_floor
+        else:
+            # refine on the unmasked G, then keep S feasible
+            S = max(floor, _refine_min(grid, g[: i100 + 1], j_star))
+    else:
+        S = _refine_min(grid, reachable, j_star)
+    charge = p.fixed_cost + best_after < masked
+    value = -p.unit_cost * grid + np.minimum(masked, p.fixed_cost + best_after)
     # (s, S) structure on [x_min, 100]: charging exactly on a prefix of the grid.
     c = charge[: i100 + 1]
     n_charge = int(c.sum())
@@ -135,15 +166,35 @@ def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int) -> _Deci
     else:
         last = int(np.flatnonzero(c)[-1])
         structure_ok = structure_ok and grid[last] < S
-        if last + 1 <= i100:
+        if constrained and grid[last] < floor:
+            s = floor  # only the constraint forces charges: s is the floor itself
+        elif last + 1 <= i100:
             # crossing of G(x) = K + min G between grid[last] and grid[last + 1]
-            f0 = g[last] - (p.fixed_cost + g_min)
-            f1 = g[last + 1] - (p.fixed_cost + g_min)
+            f0 = masked[last] - (p.fixed_cost + g_min)
+            f1 = masked[last + 1] - (p.fixed_cost + g_min)
             frac = f0 / (f0 - f1) if f0 != f1 else 0.5
             s = float(grid[last] + np.clip(frac, 0.0, 1.0) * (grid[last + 1] - grid[last]))
         else:
             s = FULL
-    return _Decision(value, s, S, structure_ok)
+    if not constrained:
+        return _Decision(value, s, S, structure_ok)
+    level = p.fixed_cost + g_min
+    return _Decision(value, max(s, floor), S, structure_ok, floor, level, min(g_floor - level, 0.0))
+
+
+def expected_next(grid: np.ndarray, dx: float, d: _Decision, unit_cost: float, var: float) -> np.ndarray:
+    """E V(x + w), w ~ N(0, var), on the grid, for the V of a decision.
+
+    Without a floor V is continuous: a Gaussian smoothing. With one, V = line +
+    jump 1{x >= f} + R with R continuous (0 below f): the line's expectation is
+    itself, the jump's is jump * Phi((x - f)/sd) in closed form and only R is
+    smoothed on the grid -- smoothing the jump there would cost O(dx).
+    """
+    if not d.floor > -math.inf or var <= 0:
+        return gaussian_smooth(d.value, dx, var)
+    line = d.level - unit_cost * grid
+    rest = np.where(grid >= d.floor, d.value - line - d.jump, 0.0)
+    return line + d.jump * ndtr((grid - d.floor) / math.sqrt(var)) + gaussian_smooth(rest, dx, var)
 
 
 def _refine_min(grid: np.ndarray, g: np.ndarray, j: int) -> float:
@@ -157,10 +208,16 @@ def _refine_min(grid: np.ndarray, g: np.ndarray, j: int) -> float:
 
 
 def _cost_to_go(
-    p: ModelParams, grid: np.ndarray, var: float, w_next: np.ndarray, cache: dict | None = None
+    p: ModelParams,
+    grid: np.ndarray,
+    var: float,
+    w_next: np.ndarray,
+    cache: dict | None = None,
+    price: float = 0.0,
 ) -> np.ndarray:
     """G(y) = c y + L(y) + alpha E V_{t+1}(y - Dbar + w); w_next = E V_{t+1}(. + w) on the grid.
 
+    `price` > 0 adds price * P(critical | y) to L (the Lagrangian's risk term).
     `cache` maps a belief variance to c y + L(y): the variance schedule reaches its
     fixed point within a few steps, so most steps reuse the same array.
     """
@@ -169,6 +226,13 @@ def _cost_to_go(
         immediate = p.unit_cost * grid + expected_holding_cost(p, grid - p.mean_consumption, var + p.sd_consumption**2)
         if cache is not None:
             cache[var] = immediate
+    if price:
+        crit = cache.get(("critical", var)) if cache is not None else None
+        if crit is None:
+            crit = risk.below_probability(p, p.x_safe, grid, var, 0.0)
+            if cache is not None:
+                cache[("critical", var)] = crit
+        immediate = immediate + price * crit
     return immediate + p.discount * _interp_linear(grid - p.mean_consumption, grid, w_next)
 
 
@@ -191,9 +255,19 @@ def solve_exact(
     x_max: float = 130.0,
     miss_levels: int = 6,
     keep_arrays: bool = False,
+    max_risk: float | None = None,
+    risk_price: float = 0.0,
 ) -> Solution:
-    """Backward induction on the belief mean (SPEC.md section 3)."""
+    """Backward induction on the belief mean (SPEC.md section 3).
+
+    `max_risk` (eps): the per-step chance constraint on every column (raises
+    risk.InfeasibleRisk where z_min > 100). `risk_price` (lambda >= 0): price per
+    expected critical event, counted undiscounted, so step t's G carries
+    lambda * alpha^-t * P(critical) (V_t is in step-t units).
+    """
     start = time.perf_counter()
+    if not (math.isfinite(risk_price) and risk_price >= 0):
+        raise ValueError(f"risk_price must be a finite number >= 0, got {risk_price}")
     grid = make_grid(x_min, x_max, dx)
     i100 = int(np.searchsorted(grid, FULL + 1e-9) - 1)
     T = p.horizon
@@ -202,33 +276,48 @@ def solve_exact(
     s = np.empty((T, J))
     S = np.empty((T, J))
     var_levels = sigma2[:, None] + p.sd_consumption**2 * np.arange(J)[None, :]
+    floors = risk.z_min(p, max_risk, var_levels) if max_risk is not None else np.full((T, J), -math.inf)
     ok = np.empty(T, dtype=bool)
     values = np.empty((T + 1, grid.size)) if keep_arrays else None
     gs = np.empty((T, grid.size)) if keep_arrays else None
-    v_next = np.zeros(grid.size)
-    immediate: dict[float, np.ndarray] = {}
+    nxt: _Decision | None = None  # the nominal decision of step t + 1 (V_{t+1} and its floor)
+    immediate: dict = {}
     if keep_arrays:
-        values[T] = v_next
+        values[T] = 0.0
     for t in range(T - 1, -1, -1):
         for j in range(J):
             var = float(var_levels[t, j])
             q = float(belief.transition_variance(p, var))
-            w_next = gaussian_smooth(v_next, dx, q) if t < T - 1 else np.zeros(grid.size)
-            g = _cost_to_go(p, grid, var, w_next, immediate)
-            d = _decide(p, grid, g, i100)
+            w_next = expected_next(grid, dx, nxt, p.unit_cost, q) if nxt is not None else np.zeros(grid.size)
+            price = risk_price * p.discount ** (-t) if risk_price else 0.0
+            g = _cost_to_go(p, grid, var, w_next, immediate, price)
+            d = _decide(p, grid, g, i100, float(floors[t, j]))
             s[t, j], S[t, j] = d.s, d.S
             if j == 0:
                 ok[t] = d.structure_ok
                 nominal = d
                 if keep_arrays:
                     gs[t] = g
-        v_next = nominal.value
+        nxt = nominal
         if keep_arrays:
-            values[t] = v_next
-    value = expected_initial_value(p, grid, v_next)
+            values[t] = nominal.value
+    if nominal.floor > -math.inf:
+        m0, v0 = belief.initial_mean_law(p)
+        value = float(np.interp(m0, grid, expected_next(grid, dx, nominal, p.unit_cost, v0)))
+    else:
+        value = expected_initial_value(p, grid, nominal.value)
+    info: dict = {"dx": dx, "x_min": x_min, "x_max": x_max}
+    method = f"exact dx={dx:g}"
+    if max_risk is not None:
+        info["max_risk"] = float(max_risk)
+        info["z_min"] = floors
+        method += f" max_risk={max_risk:g}"
+    if risk_price:
+        info["risk_price"] = float(risk_price)
+        method += f" risk_price={risk_price:g}"
     return Solution(
         params=p,
-        method=f"exact dx={dx:g}",
+        method=method,
         s=s,
         S=S,
         var_levels=var_levels,
@@ -239,7 +328,7 @@ def solve_exact(
         grid=grid if keep_arrays else None,
         values=values,
         costs_to_go=gs,
-        info={"dx": dx, "x_min": x_min, "x_max": x_max},
+        info=info,
     )
 
 

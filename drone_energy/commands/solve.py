@@ -1,13 +1,20 @@
-"""`drone-energy solve`: the exact (s_t, S_t) table by dynamic programming."""
+"""`drone-energy solve`: the exact (s_t, S_t) table by dynamic programming.
+
+`--max-risk EPS` solves under the per-step chance constraint, `--risk-budget K`
+under a mission budget of expected critical events (README "Safety").
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 
+from drone_energy import safety
 from drone_energy.commands.common import add_config_option, load
 from drone_energy.errors import ConfigError
 from drone_energy.policies import TablePolicy
+from drone_energy.risk import check_eps
 from drone_energy.solver import solve_exact, solve_stationary
 
 
@@ -16,6 +23,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_config_option(p)
     p.add_argument("--dx", type=float, help="grid step on the belief mean (default 0.05)")
     p.add_argument("--stationary", action="store_true", help="infinite-horizon discounted (s, S) instead")
+    safe = p.add_mutually_exclusive_group()
+    safe.add_argument("--max-risk", type=float, metavar="EPS",
+                      help="per-step chance constraint: P(x + a - D < x_safe | belief) <= EPS at every step")
+    safe.add_argument("--risk-budget", type=float, metavar="K",
+                      help="mission budget: expected critical events per mission <= K (Lagrangian search)")
     p.add_argument("--out", metavar="FILE", help="save the table as JSON (a policy file)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
@@ -27,31 +39,74 @@ def run(args: argparse.Namespace) -> int:
         if not args.dx > 0:
             raise ConfigError(f"--dx must be > 0 (got {args.dx})")
         options["dx"] = args.dx
+    if args.stationary and (args.max_risk is not None or args.risk_budget is not None):
+        raise ConfigError("--stationary cannot be combined with --max-risk or --risk-budget (finite horizon only)")
+    budget = None
     if args.stationary:
         options.pop("miss_levels", None)
         sol = solve_stationary(params, **options)
+    elif args.risk_budget is not None:
+        progress = None if args.json else (lambda line: print(line, file=sys.stderr))
+        budget = safety.solve_budget(params, args.risk_budget, options, progress=progress)
+        sol = budget.feasible.solution
+        sol.info.update(risk_budget=args.risk_budget, expected_critical_events=budget.feasible.critical)
     else:
-        sol = solve_exact(params, **options)
+        if args.max_risk is not None:
+            check_eps(args.max_risk, "--max-risk")
+        sol = solve_exact(params, max_risk=args.max_risk, **options)
+    table = TablePolicy.from_solution(sol)
+    grid = {k: options[k] for k in ("dx", "x_min", "x_max") if k in options}
+    exact = safety.propagate(params, table, **grid)
+    # The budget's value is the primal cost J of its table (sol.value is the Lagrangian J + lambda C).
+    value = budget.feasible.cost if budget is not None else sol.value
     if args.out:
-        TablePolicy.from_solution(sol).save(args.out)
+        table.value = value
+        table.save(args.out)
     if args.json:
-        print(json.dumps({
-            "value": sol.value,
+        out = {
+            "value": value,
             "method": sol.method,
             "thresholds": sol.thresholds(),
             "sigma2": [float(v) for v in sol.sigma2],
             "solve_seconds": sol.solve_seconds,
             "structure_ok": bool(sol.structure_ok.all()),
             "model_hash": params.hash(),
+            "max_risk": args.max_risk,
+            "expected_critical_events": exact.expected_critical_events,
+            "exact_risk": exact.summary(),
+            "constraint": table.constraint,
             "out": args.out,
-        }))
+        }
+        if budget is not None:
+            out["risk_budget"] = budget.summary()
+        print(json.dumps(out))
         return 0
-    print(f"{sol.method}: E V_0 = {sol.value:.4f}  ({sol.solve_seconds:.3f} s, (s,S) structure at every t: "
+    print(f"{sol.method}: E V_0 = {value:.4f}  ({sol.solve_seconds:.3f} s, (s,S) structure at every t: "
           f"{'yes' if sol.structure_ok.all() else 'NO'})")
-    print(f"{'t':>3} {'s_t':>8} {'S_t':>8} {'sigma_t^2':>10}")
+    print(f"exact risk: {exact.expected_critical_events:.5g} expected critical events per mission, "
+          f"{exact.expected_failures:.3g} failures; worst step t={int(exact.critical.argmax())} "
+          f"P(critical) = {exact.critical.max():.4g}")
+    if budget is not None:
+        _print_budget(budget)
+    floors = sol.info.get("z_min")
+    print(f"{'t':>3} {'s_t':>8} {'S_t':>8} {'sigma_t^2':>10}" + (f" {'z_min,t':>8}" if floors is not None else ""))
     for row, v in zip(sol.thresholds(), sol.sigma2, strict=True):
         s = "never" if row["s"] is None else f"{row['s']:.3f}"
-        print(f"{row['t']:>3} {s:>8} {row['S']:>8.3f} {v:>10.4f}")
+        extra = f" {floors[row['t'], 0]:>8.3f}" if floors is not None else ""
+        print(f"{row['t']:>3} {s:>8} {row['S']:>8.3f} {v:>10.4f}{extra}")
     if args.out:
         print(f"table saved to {args.out}")
     return 0
+
+
+def _print_budget(b: safety.BudgetResult) -> None:
+    s = b.summary()
+    print(f"risk budget {b.budget:g}: lambda = {s['lambda']:.6g}, exact E critical events {s['expected_critical_events']:.6g}, "
+          f"cost {s['value']:.4f}, dual bound {s['dual_bound']:.4f}, duality gap {s['duality_gap']:.2g} ({b.solves} solves)")
+    if not b.exact:
+        m = s["mixture"]
+        print(f"no deterministic policy found spends the budget exactly: bracket lambda "
+              f"{b.feasible.price:.6g} ({b.feasible.critical:.5g} events, cost {b.feasible.cost:.4f}) and "
+              f"{b.infeasible.price:.6g} ({b.infeasible.critical:.5g} events, cost {b.infeasible.cost:.4f}); "
+              f"their mixture (the second with probability {m['weight_infeasible']:.4f}, drawn at mission start) "
+              f"costs {m['value']:.4f} at exactly {b.budget:g} events; the table saved is the first")
