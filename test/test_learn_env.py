@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 from drone_energy.actor_runtime import Actor, ActorPolicy, Network, charge_from_output
 from drone_energy.evaluate import draw, evaluate
-from drone_energy.learn import ENV_ID
+from drone_energy.learn import ENV_ID, register
 from drone_energy.learn.env import BatchEnv, DroneBatteryEnv
 from drone_energy.model import ModelParams
 
@@ -39,6 +39,8 @@ def test_gymnasium_env_checker(mode, mapping):
 
 
 def test_registered_id_makes_the_env():
+    register()
+    register()  # idempotent
     env = gym.make(ENV_ID, obs_mode="belief")
     assert env.observation_space.shape == (2,)
     env.close()
@@ -69,3 +71,14 @@ def test_mappings_say_exactly_zero():
     b = charge_from_output("threshold", mean, np.array([[0.2, 0.4], [0.2, 0.4], [0.9, 0.4], [1.0, 1.0]]))
     np.testing.assert_allclose(b, [30.0, 0.0, 0.0, 1.0])
     assert (a == 0).sum() == 1 and (b == 0).sum() == 2
+
+
+def test_importing_learn_registers_nothing():
+    """No import side effect: the env id exists only after an explicit register()."""
+    import subprocess
+    import sys
+
+    code = ("import gymnasium as gym, drone_energy.learn, drone_energy.learn.ddpg, drone_energy.learn.env as e;"
+            "print(e.ENV_ID in gym.registry); e.register(); print(e.ENV_ID in gym.registry)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True"]

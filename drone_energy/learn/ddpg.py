@@ -14,6 +14,11 @@ random u (eps = eps_end + (eps_start - eps_end) exp(-n / eps_decay), n = episode
 started per env). Every `eval_every` episodes the greedy actor is scored by the
 numpy runtime on fixed evaluation draws (common random numbers); the best one
 is kept.
+
+Layout, top to bottom: the `Preset` (one doc under each field), the networks,
+the explicit `TrainState` and the per-round `Schedule`, then the steps
+(`setup`, `explore`, `update`, `run_round`, `evaluate_checkpoint`) and `train`,
+which only calls them in order. The replay buffer is in `learn/buffer.py`.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -31,44 +36,74 @@ from torch import nn
 from tqdm import tqdm
 
 from drone_energy.actor_runtime import ACTION_MAPPINGS, Actor, ActorPolicy, Network, obs_size
-from drone_energy.evaluate import Evaluation, draw, evaluate
+from drone_energy.evaluate import Draws, Evaluation, draw, evaluate
+from drone_energy.learn.buffer import ReplayBuffer, Step, preload, store
 from drone_energy.learn.env import BatchEnv
 from drone_energy.model import FULL, ModelParams
 
 
 @dataclass(frozen=True)
 class Preset:
-    """Networks and hyper-parameters of one training run."""
+    """Networks and hyper-parameters of one training run (CleanRL's Args: one doc under each field)."""
 
     mapping: str = "target"
+    """action mapping from the actor's output u to a charge: target, threshold or sS (actor_runtime)"""
     actor_hidden: tuple[int, ...] = (128, 64)
+    """hidden layer widths of the actor (ReLU between layers, sigmoid at the end)"""
     critic_hidden: tuple[int, ...] = (256, 128)
+    """hidden layer widths of the critic Q(obs, u)"""
     actor_lr: float = 1e-5
+    """Adam learning rate of the actor at the start (see lr_end)"""
     critic_lr: float = 1e-3
+    """Adam learning rate of the critic at the start (see lr_end)"""
     gamma: float = 0.95
+    """discount of the TD target (the model's alpha in the paper preset)"""
     batch_size: int = 256
+    """transitions per minibatch update"""
     buffer_size: int = 50_000
+    """replay buffer capacity in transitions (the oldest are overwritten)"""
     tau: float = 0.005
-    noise_start: float = 4.0  # exploration sd, % points of the 0..100 output scale
+    """Polyak rate of the target networks: target <- (1 - tau) target + tau online"""
+    noise_start: float = 4.0
+    """sd of the Gaussian exploration noise on u at the start, in % points of the 0..100 output scale"""
     noise_end: float = 0.4
+    """that sd at the end; it decreases linearly over the rounds"""
     eps_start: float = 0.9
+    """probability of a uniformly random u instead of the noisy greedy one, at the start"""
     eps_end: float = 0.05
-    eps_decay: float = 300.0  # in episodes per env
+    """that probability's floor: eps = eps_end + (eps_start - eps_end) exp(-n / eps_decay)"""
+    eps_decay: float = 300.0
+    """time constant of the eps decay, in episodes per env (rounds)"""
     episodes: int = 10_000
+    """training episodes in all (rounded up to whole rounds of num_envs)"""
     num_envs: int = 10
+    """episodes run in lockstep: one actor forward pass decides for all of them"""
     updates_per_step: int = 1
-    n_step: int = 1  # TD target over n steps (1: the textbook DDPG)
-    policy_frequency: int = 1  # actor update every k critic updates
-    learning_starts: int = 2_000  # transitions before the first update
-    reward_scale: float = 10.0  # reward = -cost / reward_scale
-    eval_every: int = 500  # episodes
+    """minibatch updates after each lockstep step"""
+    n_step: int = 1
+    """TD target over n steps (1: the textbook DDPG)"""
+    policy_frequency: int = 1
+    """actor (and target) update every k critic updates (TD3's delayed policy update)"""
+    learning_starts: int = 2_000
+    """transitions in the buffer before the first update"""
+    reward_scale: float = 10.0
+    """reward = -cost / reward_scale"""
+    eval_every: int = 500
+    """greedy evaluation every this many episodes (and after the last round)"""
     eval_episodes: int = 1000
+    """episodes of each evaluation, on fixed draws (common random numbers)"""
     critic_input_scale: float = 1.0
-    critic_relative: bool = False  # the critic also sees u - xhat/100 (see CriticNet)
-    lr_end: float = 1.0  # both learning rates decay linearly to this fraction over `episodes`
-    warm_start_episodes: int = 0  # replay buffer preloaded with episodes of random (s, S) rules
-    eval_target: bool = False  # also score the target actor at each evaluation
+    """factor on every critic input (see CriticNet)"""
+    critic_relative: bool = False
+    """the critic also sees u - xhat/100 (see CriticNet)"""
+    lr_end: float = 1.0
+    """both learning rates decay linearly to this fraction of their start over the rounds"""
+    warm_start_episodes: int = 0
+    """replay buffer preloaded with this many episodes of random (s, S) rules (bag_seed.heuristic_episodes)"""
+    eval_target: bool = False
+    """also score the target actor at each evaluation (often steadier than the online one)"""
     threads: int = 1
+    """torch intra-op threads"""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -155,43 +190,6 @@ class CriticNet(nn.Module):
         return self.body(self.input_scale * torch.cat(parts, dim=1))
 
 
-class ReplayBuffer:
-    """Fixed-size ring buffer of (obs, act, return, next_obs, discount, ref, next_ref) as float32 tensors.
-
-    `discount` multiplies Q(next_obs): gamma^n for an n-step return, 0 at the end of an episode;
-    `ref`, `next_ref`: xhat/100 at obs and next_obs (the critic's reference, see CriticNet).
-    """
-
-    def __init__(self, size: int, n_obs: int, n_act: int, generator: torch.Generator) -> None:
-        self.size, self.n, self.i = size, 0, 0
-        self.obs = torch.zeros(size, n_obs)
-        self.act = torch.zeros(size, n_act)
-        self.rew = torch.zeros(size, 1)
-        self.next_obs = torch.zeros(size, n_obs)
-        self.discount = torch.zeros(size, 1)
-        self.ref = torch.zeros(size, 1)
-        self.next_ref = torch.zeros(size, 1)
-        self.generator = generator
-
-    def add(self, obs, act, rew, next_obs, discount: float, ref, next_ref) -> None:
-        k = obs.shape[0]
-        idx = (self.i + torch.arange(k)) % self.size
-        self.obs[idx] = torch.as_tensor(obs, dtype=torch.float32)
-        self.act[idx] = torch.as_tensor(act, dtype=torch.float32)
-        self.rew[idx, 0] = torch.as_tensor(rew, dtype=torch.float32)
-        self.next_obs[idx] = torch.as_tensor(next_obs, dtype=torch.float32)
-        self.discount[idx, 0] = float(discount)
-        self.ref[idx, 0] = torch.as_tensor(ref, dtype=torch.float32)
-        self.next_ref[idx, 0] = torch.as_tensor(next_ref, dtype=torch.float32)
-        self.i = (self.i + k) % self.size
-        self.n = min(self.n + k, self.size)
-
-    def sample(self, batch: int):
-        idx = torch.randint(0, self.n, (batch,), generator=self.generator)
-        return (self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.discount[idx],
-                self.ref[idx], self.next_ref[idx])
-
-
 @dataclass
 class EvalPoint:
     episodes: int
@@ -212,7 +210,7 @@ class TrainResult:
     log_rows: list[dict] = field(default_factory=list)
 
 
-def eval_draws_for(params: ModelParams, preset: Preset, seed: int):
+def eval_draws_for(params: ModelParams, preset: Preset, seed: int) -> Draws:
     """The fixed evaluation draws of a training run (disjoint from the training draws' seeds)."""
     return draw(params, preset.eval_episodes, seed=10_000_019 + seed)
 
@@ -221,32 +219,192 @@ def make_actor(net: Network, obs_mode: str, preset: Preset, params: ModelParams,
     return Actor(net, obs_mode, preset.mapping, params, {"training": info or {}})
 
 
-def store(rb: ReplayBuffer, past: list, t: int, done: bool, next_obs, next_ref, preset: Preset) -> None:
-    """Add the transitions complete after step t: from step t-n+1 (at the end, all the pending ones).
+# ------------------------------------------------------------------ explicit state
 
-    `past[s]` = (obs, u, reward, ref) of step s; `next_obs`, `next_ref` are those of step t+1.
+
+@dataclass
+class Networks:
+    """The online and target networks and their optimizers."""
+
+    actor: ActorNet
+    critic: CriticNet
+    actor_target: ActorNet
+    critic_target: CriticNet
+    actor_opt: torch.optim.Optimizer
+    critic_opt: torch.optim.Optimizer
+
+
+@dataclass
+class TrainState:
+    """Everything a run changes as it goes; each step below takes it and updates it explicitly."""
+
+    nets: Networks
+    rb: ReplayBuffer
+    env: BatchEnv
+    noise_rng: np.random.Generator  # exploration noise and eps-greedy draws
+    draw_seeds: np.random.Generator  # one seed per round's training draws (and the warm start)
+    eval_draws: Draws  # fixed for the whole run: every checkpoint sees the same episodes
+    start: float  # perf_counter at the start of the loop
+    seeded_transitions: int  # preloaded from seed_episodes (the warm start not counted)
+    updates: int = 0  # critic updates so far
+    critic_loss: float = math.nan  # of the last update
+    actor_loss: float = math.nan
+    episodes_done: int = 0
+    best_eval: Evaluation | None = None
+    best_net: Network | None = None  # the greedy actor of best_eval
+    history: list[EvalPoint] = field(default_factory=list)
+    log_rows: list[dict] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Exploration and learning rates of one round (linear in the round, eps exponential)."""
+
+    noise_sd: float  # on the 0..1 output scale
+    eps: float
+    lr_factor: float  # of both start learning rates
+
+    @classmethod
+    def at(cls, preset: Preset, rnd: int, rounds: int) -> Schedule:
+        frac = rnd / max(1, rounds - 1)
+        return cls((preset.noise_start + (preset.noise_end - preset.noise_start) * frac) / 100,
+                   preset.eps_end + (preset.eps_start - preset.eps_end) * math.exp(-rnd / preset.eps_decay),
+                   1.0 + (preset.lr_end - 1.0) * frac)
+
+
+def setup(params: ModelParams, obs_mode: str, preset: Preset, seed: int, seed_episodes: list | None) -> TrainState:
+    """Seeds, networks, optimizers, the replay buffer (preloaded), the evaluation draws.
+
+    The order of the random calls is part of the seed's meaning: keep it.
     """
-    n = preset.n_step
-    complete = range(max(0, t - n + 1), t + 1) if done else [t - n + 1] if t >= n - 1 else []
-    for s in complete:
-        ret = sum(preset.gamma**k * past[s + k][2] for k in range(t - s + 1))
-        rb.add(past[s][0], past[s][1], ret, past[s][0] if done else next_obs, 0.0 if done else preset.gamma**n,
-               past[s][3], past[s][3] if done else next_ref)
+    torch.set_num_threads(preset.threads)
+    torch.manual_seed(seed)
+    noise_seed, _, draw_seed = np.random.SeedSequence(seed).spawn(3)
+    noise_rng, draw_seeds = np.random.default_rng(noise_seed), np.random.default_rng(draw_seed)
+    n_obs, n_act = obs_size(obs_mode, params), ACTION_MAPPINGS[preset.mapping]
+    env = BatchEnv(params, obs_mode, preset.mapping)
+
+    def critic_net() -> CriticNet:
+        return CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale, preset.critic_relative)
+
+    actor, critic = ActorNet(n_obs, n_act, preset.actor_hidden), critic_net()
+    actor_target, critic_target = ActorNet(n_obs, n_act, preset.actor_hidden), critic_net()
+    actor_target.load_state_dict(actor.state_dict())
+    critic_target.load_state_dict(critic.state_dict())
+    nets = Networks(actor, critic, actor_target, critic_target,
+                    torch.optim.Adam(actor.parameters(), lr=preset.actor_lr),
+                    torch.optim.Adam(critic.parameters(), lr=preset.critic_lr))
+    rb = ReplayBuffer(preset.buffer_size, n_obs, n_act, torch.Generator().manual_seed(seed))
+    seeded = preload(rb, seed_episodes or [], preset.n_step, preset.gamma, preset.reward_scale)
+    if preset.warm_start_episodes:
+        from drone_energy.learn.bag_seed import heuristic_episodes
+
+        warm = heuristic_episodes(params, obs_mode, preset.mapping, preset.warm_start_episodes,
+                                  int(draw_seeds.integers(2**62)))
+        preload(rb, [warm], preset.n_step, preset.gamma, preset.reward_scale)
+    return TrainState(nets, rb, env, noise_rng, draw_seeds, eval_draws_for(params, preset, seed), time.perf_counter(),
+                      seeded)
 
 
-def preload(rb: ReplayBuffer, episodes: list, preset: Preset) -> int:
-    """Store recorded episodes (`bag_seed.Episodes`) as the loop stores flown ones; returns transitions added."""
-    before = rb.n
-    for ep in episodes:
-        past: list = []
-        L = ep.cost.shape[1]
-        for t in range(L):
-            past.append((ep.obs[:, t], ep.u[:, t], -ep.cost[:, t] / preset.reward_scale, ep.ref[:, t]))
-            if t == L - 1 and not ep.complete:
-                break  # a truncated mission: no next observation, its pending transitions are dropped
-            done = t == L - 1
-            store(rb, past, t, done, None if done else ep.obs[:, t + 1], None if done else ep.ref[:, t + 1], preset)
-    return rb.n - before
+# ------------------------------------------------------------------ the steps
+
+
+def explore(state: TrainState, obs: np.ndarray, sched: Schedule) -> np.ndarray:
+    """Greedy output + Gaussian noise; with probability eps a uniform action; clipped to [0, 1]."""
+    with torch.no_grad():
+        u = state.nets.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(float)
+    u = u + sched.noise_sd * state.noise_rng.standard_normal(u.shape)
+    random = state.noise_rng.random(u.shape[0]) < sched.eps
+    u[random] = state.noise_rng.random((int(random.sum()), u.shape[1]))
+    return np.clip(u, 0.0, 1.0)
+
+
+def polyak_update(params: Iterable[torch.Tensor], target_params: Iterable[torch.Tensor], tau: float) -> None:
+    """target <- (1 - tau) target + tau online, in place (SB3's polyak_update)."""
+    with torch.no_grad():
+        for p_, tp in zip(params, target_params, strict=True):
+            tp.mul_(1.0 - tau).add_(tau * p_)
+
+
+def update(state: TrainState, preset: Preset) -> None:
+    """One minibatch: the critic on the n-step TD target, every policy_frequency-th time the actor
+    (deterministic policy gradient) and the Polyak-averaged targets."""
+    nets = state.nets
+    b = state.rb.sample(preset.batch_size)
+    with torch.no_grad():
+        q_next = nets.critic_target(b.next_observations, nets.actor_target(b.next_observations), b.next_refs)
+        y = b.returns + b.discounts * q_next
+    loss_q = nn.functional.mse_loss(nets.critic(b.observations, b.actions, b.refs), y)
+    nets.critic_opt.zero_grad()
+    loss_q.backward()
+    nets.critic_opt.step()
+    state.critic_loss = loss_q.item()
+    state.updates += 1
+    if state.updates % preset.policy_frequency:
+        return
+    loss_pi = -nets.critic(b.observations, nets.actor(b.observations), b.refs).mean()
+    nets.actor_opt.zero_grad()
+    loss_pi.backward()
+    nets.actor_opt.step()
+    state.actor_loss = loss_pi.item()
+    polyak_update(nets.actor.parameters(), nets.actor_target.parameters(), preset.tau)
+    polyak_update(nets.critic.parameters(), nets.critic_target.parameters(), preset.tau)
+
+
+def run_round(state: TrainState, preset: Preset, sched: Schedule) -> None:
+    """num_envs new episodes in lockstep, T steps: act, step, store, learn."""
+    for opt, lr in ((state.nets.actor_opt, preset.actor_lr), (state.nets.critic_opt, preset.critic_lr)):
+        for group in opt.param_groups:
+            group["lr"] = lr * sched.lr_factor
+    env = state.env
+    obs = env.reset(preset.num_envs, int(state.draw_seeds.integers(2**62)))
+    past: list[Step] = []
+    for t in range(env.p.horizon):
+        u = explore(state, obs, sched)
+        ref = env.belief.mean / FULL
+        next_obs, cost, _ = env.step(u)
+        done = next_obs is None
+        # n-step returns: the transition from step s = t-n+1 is complete now (at the end, all of them)
+        past.append((obs, u, -cost / preset.reward_scale, ref))
+        store(state.rb, past, t, done, next_obs, None if done else env.belief.mean / FULL, preset.n_step, preset.gamma)
+        obs = next_obs
+        if state.rb.n >= preset.learning_starts:
+            for _ in range(preset.updates_per_step):
+                update(state, preset)
+    state.episodes_done += preset.num_envs
+
+
+def evaluate_checkpoint(state: TrainState, params: ModelParams, obs_mode: str, preset: Preset,
+                        sched: Schedule) -> EvalPoint:
+    """Score the greedy online actor (and with eval_target the target actor) on the fixed draws;
+    keep the best network seen; log a row."""
+    ev: Evaluation | None = None
+    candidates = (state.nets.actor, state.nets.actor_target) if preset.eval_target else (state.nets.actor,)
+    for candidate in candidates:
+        net = candidate.to_numpy()
+        e = evaluate(params, ActorPolicy(make_actor(net, obs_mode, preset, params)), draws=state.eval_draws)
+        if ev is None or e.mean < ev.mean:
+            ev = e
+        if state.best_eval is None or e.mean < state.best_eval.mean:
+            state.best_eval, state.best_net = e, net
+    wall = time.perf_counter() - state.start
+    point = EvalPoint(state.episodes_done, wall, ev.mean, ev.stderr, state.best_eval.mean, state.best_net)
+    state.history.append(point)
+    state.log_rows.append({
+        "episodes": state.episodes_done, "env_steps": state.episodes_done * params.horizon, "updates": state.updates,
+        "wall_seconds": round(wall, 3), "eval_cost": round(ev.mean, 4), "eval_se": round(ev.stderr, 4),
+        "best_cost": round(state.best_eval.mean, 4), "critic_loss": state.critic_loss, "actor_loss": state.actor_loss,
+        "noise": round(sched.noise_sd * 100, 3), "eps": round(sched.eps, 4)})
+    return point
+
+
+# ------------------------------------------------------------------ the loop
+
+
+def _report(point: EvalPoint, bar: tqdm, on_eval: Callable[[EvalPoint], None] | None) -> None:
+    bar.set_postfix(eval=f"{point.cost:.2f}", best=f"{point.best_cost:.2f}")
+    if on_eval is not None:
+        on_eval(point)
 
 
 def train(
@@ -264,137 +422,29 @@ def train(
     `seed_episodes` (`bag_seed.Episodes`, e.g. from recorded missions) are stored in the replay
     buffer before the first step; they count towards `learning_starts`.
     """
-    # --- setup: seeds, threads, networks, optimizers -----------------------------
-    torch.set_num_threads(preset.threads)
-    torch.manual_seed(seed)
-    seeds = np.random.SeedSequence(seed)
-    noise_rng = np.random.default_rng(seeds.spawn(1)[0])
-    draw_seeds = np.random.default_rng(seeds.spawn(2)[1])
-    gen = torch.Generator().manual_seed(seed)
-    n_obs, n_act = obs_size(obs_mode, params), ACTION_MAPPINGS[preset.mapping]
-    env = BatchEnv(params, obs_mode, preset.mapping)
-
-    actor = ActorNet(n_obs, n_act, preset.actor_hidden)
-    critic = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale, preset.critic_relative)
-    actor_target = ActorNet(n_obs, n_act, preset.actor_hidden)
-    critic_target = CriticNet(n_obs, n_act, preset.critic_hidden, preset.critic_input_scale, preset.critic_relative)
-    actor_target.load_state_dict(actor.state_dict())
-    critic_target.load_state_dict(critic.state_dict())
-    actor_opt = torch.optim.Adam(actor.parameters(), lr=preset.actor_lr)
-    critic_opt = torch.optim.Adam(critic.parameters(), lr=preset.critic_lr)
-    rb = ReplayBuffer(preset.buffer_size, n_obs, n_act, gen)
-    seeded = preload(rb, seed_episodes or [], preset)
-    if preset.warm_start_episodes:
-        from drone_energy.learn.bag_seed import heuristic_episodes
-
-        preload(rb, [heuristic_episodes(params, obs_mode, preset.mapping, preset.warm_start_episodes,
-                                        int(draw_seeds.integers(2**62)))], preset)
-
-    # Evaluation draws are fixed for the whole run: every checkpoint sees the same episodes.
-    eval_draws = eval_draws_for(params, preset, seed)
-    info = {"obs_mode": obs_mode, "seed": seed, "preset": preset.to_dict(), "seeded_transitions": seeded}
-    best_eval: Evaluation | None = None
-    best_net: Network | None = None
-    history: list[EvalPoint] = []
-    log_rows: list[dict] = []
-    updates = 0
-    critic_loss = actor_loss = float("nan")
-    start = time.perf_counter()
-    T = params.horizon
+    state = setup(params, obs_mode, preset, seed, seed_episodes)
     rounds = math.ceil(preset.episodes / preset.num_envs)
-    next_eval = preset.eval_every
     bar = tqdm(total=rounds * preset.num_envs, unit="ep", desc=f"ddpg {obs_mode}", disable=not progress, leave=False)
-
-    def evaluate_now(episodes_done: int) -> None:
-        nonlocal best_eval, best_net
-        # The online actor, and (eval_target) the Polyak-averaged target actor, which is often steadier.
-        ev = None
-        for candidate in (actor, actor_target) if preset.eval_target else (actor,):
-            net = candidate.to_numpy()
-            e = evaluate(params, ActorPolicy(make_actor(net, obs_mode, preset, params)), draws=eval_draws)
-            if ev is None or e.mean < ev.mean:
-                ev = e
-            if best_eval is None or e.mean < best_eval.mean:
-                best_eval, best_net = e, net
-        wall = time.perf_counter() - start
-        point = EvalPoint(episodes_done, wall, ev.mean, ev.stderr, best_eval.mean, best_net)
-        history.append(point)
-        log_rows.append({"episodes": episodes_done, "env_steps": episodes_done * T, "updates": updates,
-                         "wall_seconds": round(wall, 3), "eval_cost": round(ev.mean, 4), "eval_se": round(ev.stderr, 4),
-                         "best_cost": round(best_eval.mean, 4), "critic_loss": critic_loss, "actor_loss": actor_loss,
-                         "noise": round(noise_sd * 100, 3), "eps": round(eps, 4)})
-        bar.set_postfix(eval=f"{ev.mean:.2f}", best=f"{best_eval.mean:.2f}")
-        if on_eval is not None:
-            on_eval(point)
-
-    # --- the loop: num_envs episodes in lockstep per round ------------------------
-    noise_sd, eps = preset.noise_start / 100, preset.eps_start
-    episodes_done = 0
+    next_eval = preset.eval_every
     for rnd in range(rounds):
-        frac = rnd / max(1, rounds - 1)
-        noise_sd = (preset.noise_start + (preset.noise_end - preset.noise_start) * frac) / 100
-        eps = preset.eps_end + (preset.eps_start - preset.eps_end) * math.exp(-rnd / preset.eps_decay)
-        for opt, lr in ((actor_opt, preset.actor_lr), (critic_opt, preset.critic_lr)):
-            for group in opt.param_groups:
-                group["lr"] = lr * (1.0 + (preset.lr_end - 1.0) * frac)
-        obs = env.reset(preset.num_envs, int(draw_seeds.integers(2**62)))
-        past: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        for t in range(T):
-            # act: greedy output + Gaussian noise; with probability eps a uniform action
-            with torch.no_grad():
-                u = actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(float)
-            u = u + noise_sd * noise_rng.standard_normal(u.shape)
-            explore = noise_rng.random(preset.num_envs) < eps
-            u[explore] = noise_rng.random((int(explore.sum()), n_act))
-            u = np.clip(u, 0.0, 1.0)
-            ref = env.belief.mean / FULL
-            next_obs, cost, _ = env.step(u)
-            done = next_obs is None
-            # n-step returns: the transition from step s = t-n+1 is complete now (at the end, all of them)
-            past.append((obs, u, -cost / preset.reward_scale, ref))
-            store(rb, past, t, done, next_obs, None if done else env.belief.mean / FULL, preset)
-            obs = next_obs
-
-            # learn: minibatch updates of the critic (n-step TD) and the actor (deterministic PG)
-            if rb.n < preset.learning_starts:
-                continue
-            for _ in range(preset.updates_per_step):
-                b_obs, b_act, b_rew, b_next, b_disc, b_ref, b_next_ref = rb.sample(preset.batch_size)
-                with torch.no_grad():
-                    q_next = critic_target(b_next, actor_target(b_next), b_next_ref)
-                    y = b_rew + b_disc * q_next
-                q = critic(b_obs, b_act, b_ref)
-                loss_q = nn.functional.mse_loss(q, y)
-                critic_opt.zero_grad()
-                loss_q.backward()
-                critic_opt.step()
-                critic_loss = loss_q.item()
-                updates += 1
-                if updates % preset.policy_frequency == 0:
-                    loss_pi = -critic(b_obs, actor(b_obs), b_ref).mean()
-                    actor_opt.zero_grad()
-                    loss_pi.backward()
-                    actor_opt.step()
-                    actor_loss = loss_pi.item()
-                    with torch.no_grad():
-                        for net, tgt in ((actor, actor_target), (critic, critic_target)):
-                            for p_, tp in zip(net.parameters(), tgt.parameters(), strict=True):
-                                tp.mul_(1.0 - preset.tau).add_(preset.tau * p_)
-        episodes_done += preset.num_envs
+        sched = Schedule.at(preset, rnd, rounds)
+        run_round(state, preset, sched)
         bar.update(preset.num_envs)
-        if episodes_done >= next_eval or rnd == rounds - 1:
+        if state.episodes_done >= next_eval or rnd == rounds - 1:
             next_eval += preset.eval_every
-            evaluate_now(episodes_done)
-        if time_budget is not None and time.perf_counter() - start > time_budget:
-            if not history or history[-1].episodes != episodes_done:
-                evaluate_now(episodes_done)
+            _report(evaluate_checkpoint(state, params, obs_mode, preset, sched), bar, on_eval)
+        if time_budget is not None and time.perf_counter() - state.start > time_budget:
+            if not state.history or state.history[-1].episodes != state.episodes_done:
+                _report(evaluate_checkpoint(state, params, obs_mode, preset, sched), bar, on_eval)
             break
     bar.close()
-    seconds = time.perf_counter() - start
-    info.update({"episodes": episodes_done, "train_seconds": round(seconds, 3), "updates": updates,
-                 "eval_cost": best_eval.mean, "eval_episodes": preset.eval_episodes})
-    best_actor = make_actor(best_net, obs_mode, preset, params, info)
-    return TrainResult(best_actor, best_eval, history, seconds, episodes_done, log_rows)
+    seconds = time.perf_counter() - state.start
+    info = {"obs_mode": obs_mode, "seed": seed, "preset": preset.to_dict(),
+            "seeded_transitions": state.seeded_transitions, "episodes": state.episodes_done,
+            "train_seconds": round(seconds, 3), "updates": state.updates, "eval_cost": state.best_eval.mean,
+            "eval_episodes": preset.eval_episodes}
+    best_actor = make_actor(state.best_net, obs_mode, preset, params, info)
+    return TrainResult(best_actor, state.best_eval, state.history, seconds, state.episodes_done, state.log_rows)
 
 
 def preset_with(name: str, **overrides) -> Preset:
