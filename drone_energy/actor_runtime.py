@@ -47,7 +47,7 @@ import numpy as np
 
 from drone_energy.errors import PolicyFileError
 from drone_energy.model import FULL, ModelParams, clip_action, clip_one, share_dir
-from drone_energy.policies import document_params, read_document, register_policy_kind
+from drone_energy.policy_files import document_params, read_document
 
 ACTOR_FORMAT = "drone_energy/actor"
 ACTOR_VERSION = 1
@@ -352,8 +352,6 @@ def resolve(arg: str) -> Path:
     return path
 
 
-def _load_spec(arg: str, params: ModelParams) -> ActorPolicy:
+def load_spec(arg: str, params: ModelParams) -> ActorPolicy:
+    """The policy of spec `actor:ARG` (`policies.POLICY_KINDS`)."""
     return ActorPolicy(load_actor(resolve(arg), expect=params), name=f"actor:{arg}")
-
-
-register_policy_kind("actor", _load_spec)

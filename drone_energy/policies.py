@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -17,8 +18,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from drone_energy.actor_runtime import load_spec as actor_spec
 from drone_energy.errors import PolicyFileError
 from drone_energy.model import FULL, ModelParams, clip_action, clip_one
+from drone_energy.policy_files import document_params, read_document
 from drone_energy.solver import Solution
 
 TABLE_FORMAT = "drone_energy/sS-table"
@@ -144,35 +147,6 @@ class TablePolicy:
         return cls(s, S, v, params, name=path.name, value=value, method=str(doc.get("method", "")))
 
 
-def read_document(path: Path, fmt: str, version: int, what: str, kind: str) -> dict[str, Any]:
-    """A versioned JSON policy document (a table, an actor manifest); any defect is a PolicyFileError."""
-    try:
-        doc = json.loads(path.read_text())
-    except OSError as exc:
-        raise PolicyFileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise PolicyFileError(f"{path}: corrupted {what} (not JSON: {exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != fmt:
-        raise PolicyFileError(f"{path}: not a drone_energy {kind} (format must be {fmt!r})")
-    if doc.get("version") != version:
-        raise PolicyFileError(f"{path}: {kind} format version {doc.get('version')!r}, this build reads {version}")
-    return doc
-
-
-def document_params(doc: dict[str, Any], where: str, expect: ModelParams | None, what: str, verb: str) -> ModelParams:
-    """The `model` of a policy document, checked against its `model_hash` and, if given, `expect`."""
-    try:
-        params = ModelParams.from_mapping(doc["model"], where=f"{where}: model")
-    except (KeyError, TypeError, ValueError) as exc:
-        raise PolicyFileError(f"{where}: corrupted {what} ({type(exc).__name__}: {exc})") from None
-    if params.hash() != doc.get("model_hash"):
-        raise PolicyFileError(f"{where}: corrupted {what} (model_hash does not match its parameters)")
-    if expect is not None and expect.hash() != params.hash():
-        diff = [k for k, val in expect.to_dict().items() if params.to_dict()[k] != val]
-        raise PolicyFileError(f"{where}: {verb} for other model parameters (differ in: {', '.join(diff)})")
-    return params
-
-
 @dataclass
 class StaticPolicy:
     """A constant (s, S) rule at every step."""
@@ -226,20 +200,45 @@ class FailsafePolicy:
 
 # ---------------------------------------------------------------- policy specs
 
-#: Loaders for "KIND:ARG" specs beyond the built-in ones, e.g. "actor" (learn/).
-POLICY_KINDS: dict[str, Any] = {}
+
+def _static(arg: str, params: ModelParams) -> StaticPolicy:
+    low, high = (float(v) for v in arg.split(","))
+    return StaticPolicy(low, high)
 
 
-def register_policy_kind(kind: str, loader: Any) -> None:
-    """Register `loader(arg: str, params: ModelParams) -> Policy` for specs 'KIND:ARG'."""
-    POLICY_KINDS[kind] = loader
+def _failsafe(arg: str, params: ModelParams) -> FailsafePolicy:
+    return FailsafePolicy(float(arg))
+
+
+@dataclass(frozen=True)
+class PolicyKind:
+    """Specs "KIND:ARG": `loader(arg, params) -> Policy`; a ValueError from it is reported with
+    `form` and `detail`."""
+
+    loader: Callable[[str, ModelParams], Policy]
+    form: str  # e.g. "static:LOW,HIGH"
+    detail: str = ""
+
+
+#: The "KIND:ARG" specs; every kind, built in or added by `register_policy_kind`, is looked up here.
+POLICY_KINDS: dict[str, PolicyKind] = {
+    "static": PolicyKind(_static, "static:LOW,HIGH", "with LOW <= HIGH <= 100"),
+    "failsafe": PolicyKind(_failsafe, "failsafe:PCT", "with PCT in [0, 100]"),
+    "actor": PolicyKind(actor_spec, "actor:DIR", "(a trained actor artifact)"),
+}
+
+
+def register_policy_kind(kind: str, loader: Callable[[str, ModelParams], Policy], form: str = "",
+                         detail: str = "") -> None:
+    """Add (or replace) the loader of specs 'KIND:ARG'."""
+    POLICY_KINDS[kind] = PolicyKind(loader, form or f"{kind}:ARG", detail)
 
 
 def policy_from_spec(spec: str, params: ModelParams, solver_options: dict | None = None) -> Policy:
     """Build a policy from a CLI/parameter spec.
 
-    `dp` (solve now), a path to a table JSON, `static:LOW,HIGH`, `failsafe:PCT`,
-    or a registered kind such as `actor:DIR`.
+    `dp` (solve now), a path to a table JSON, or a registered kind: `static:LOW,HIGH`,
+    `failsafe:PCT`, `actor:DIR`.
     """
     from drone_energy.solver import solve_exact
 
@@ -247,30 +246,13 @@ def policy_from_spec(spec: str, params: ModelParams, solver_options: dict | None
     if spec == "dp":
         return TablePolicy.from_solution(solve_exact(params, **(solver_options or {})), name="dp")
     kind, sep, arg = spec.partition(":")
-    if sep and kind == "static":
-        try:
-            low, high = (float(v) for v in arg.split(","))
-            return StaticPolicy(low, high)
-        except ValueError as exc:
-            raise PolicyFileError(f"policy {spec!r}: expected static:LOW,HIGH with LOW <= HIGH <= 100 ({exc})") from None
-    if sep and kind == "failsafe":
-        try:
-            return FailsafePolicy(float(arg))
-        except ValueError as exc:
-            raise PolicyFileError(f"policy {spec!r}: expected failsafe:PCT with PCT in [0, 100] ({exc})") from None
     if sep and kind in POLICY_KINDS:
-        return POLICY_KINDS[kind](arg, params)
-    if sep and kind == "actor":
-        # learn/ registers itself on import; import lazily so the core stays torch-free.
         try:
-            import drone_energy.actor_runtime  # noqa: F401
-        except ImportError:
-            raise PolicyFileError(f"policy {spec!r}: the actor runtime is not available in this build") from None
-        if kind in POLICY_KINDS:
-            return POLICY_KINDS[kind](arg, params)
+            return POLICY_KINDS[kind].loader(arg, params)
+        except ValueError as exc:
+            known = POLICY_KINDS[kind]
+            raise PolicyFileError(f"policy {spec!r}: expected {known.form} {known.detail} ({exc})") from None
     if Path(spec).exists() or spec.endswith(".json"):
         return TablePolicy.load(spec, expect=params)
-    raise PolicyFileError(
-        f"policy {spec!r}: expected dp, a table file, static:LOW,HIGH, failsafe:PCT"
-        + (", " + ", ".join(f"{k}:..." for k in POLICY_KINDS) if POLICY_KINDS else "")
-    )
+    forms = ", ".join(k.form for k in POLICY_KINDS.values())
+    raise PolicyFileError(f"policy {spec!r}: expected dp, a table file, {forms}")

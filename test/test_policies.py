@@ -81,3 +81,18 @@ def test_specs(tmp_path, table):
     for bad in ("static:40", "failsafe:x", "nonsense", "static:50,40"):
         with pytest.raises(PolicyFileError):
             policy_from_spec(bad, p)
+
+
+def test_a_registered_kind_is_looked_up_like_the_built_in_ones():
+    from drone_energy.policies import POLICY_KINDS, register_policy_kind
+
+    p = ModelParams()
+    register_policy_kind("half", lambda arg, params: StaticPolicy(float(arg) / 2, float(arg)), "half:PCT")
+    try:
+        assert policy_from_spec("half:60", p).name == "static:30,60"
+        with pytest.raises(PolicyFileError, match="expected half:PCT"):
+            policy_from_spec("half:x", p)
+        with pytest.raises(PolicyFileError, match="failsafe:PCT, actor:DIR, half:PCT"):
+            policy_from_spec("nonsense", p)
+    finally:
+        del POLICY_KINDS["half"]
