@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from drone_energy.actor_runtime import ActorPolicy, load_actor
+from drone_energy.config import share_dir
 from drone_energy.evaluate import compare, draw, evaluate
 from drone_energy.learn.ddpg import make_actor, preset_with, train
-from drone_energy.model import ModelParams, share_dir
+from drone_energy.model import ModelParams
 from drone_energy.policies import TablePolicy
 from drone_energy.solver import solve_exact
 

@@ -45,8 +45,9 @@ from typing import Any
 
 import numpy as np
 
+from drone_energy.config import share_dir
 from drone_energy.errors import PolicyFileError
-from drone_energy.model import FULL, ModelParams, clip_action, clip_one, share_dir
+from drone_energy.model import FULL, ModelParams, clip_action, clip_one
 from drone_energy.policy_files import document_params, read_document
 
 ACTOR_FORMAT = "drone_energy/actor"

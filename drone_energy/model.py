@@ -9,39 +9,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import sys
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from drone_energy.errors import ConfigError
-
-PACKAGE_DIR = Path(__file__).resolve().parent
-
-
-def share_dir() -> Path:
-    """Where config/ lives: the source checkout, else share/drone_energy of an install.
-
-    An install is looked for in each AMENT_PREFIX_PATH entry (a colcon or ROS
-    install, where the Python package is not under sys.prefix), then sys.prefix.
-    """
-    checkout = PACKAGE_DIR.parent
-    if (checkout / "config" / "default.yaml").is_file():
-        return checkout
-    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    for prefix in prefixes:
-        share = Path(prefix) / "share" / "drone_energy"
-        if (share / "config" / "default.yaml").is_file():
-            return share
-    return Path(sys.prefix) / "share" / "drone_energy"
-
-
-DEFAULT_CONFIG = share_dir() / "config" / "default.yaml"
 
 #: Upper bound on the battery level (%); the action bound is mean + a <= FULL.
 FULL = 100.0
@@ -136,31 +111,12 @@ def _validate(p: ModelParams) -> None:
         fail("discount", "must lie in [0, 1)")
 
 
-def load_config(path: str | Path | None = None) -> dict[str, Any]:
-    """Read a YAML config file (default: the embedded defaults) as a mapping."""
-    path = Path(path) if path is not None else DEFAULT_CONFIG
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        at = f" at line {line + 1}" if line is not None else ""
-        raise ConfigError(f"{path}: not valid YAML{at}") from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
-    return data
-
-
 def load_params(path: str | Path | None = None) -> ModelParams:
-    """The `model:` section of a config file as validated parameters."""
-    data = load_config(path)
-    where = f"{path}: model" if path is not None else "model"
-    return ModelParams.from_mapping(data.get("model"), where=where)
+    """`drone_energy.config.load_params`, kept here for sim/autopilot_emulator.py until it imports
+    config (its owner, helper i13, is rewriting it); config imports this module, hence the lazy import."""
+    from drone_energy.config import load_params as load
+
+    return load(path)
 
 
 # --------------------------------------------------------------------------- cost

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.domain import claim_domain
 from drone_energy.errors import ConfigError
 from drone_energy.evaluate import draw, simulate

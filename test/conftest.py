@@ -104,7 +104,7 @@ def procs() -> Iterator[Processes]:
 @pytest.fixture(scope="session")
 def dp_table(tmp_path_factory) -> Path:
     """The DP (s_t, S_t) table of the embedded defaults, solved once per session, as a policy file."""
-    from drone_energy.commands.common import load_file
+    from drone_energy.config import load_file
     from drone_energy.policies import policy_from_spec
 
     params, options = load_file(None)

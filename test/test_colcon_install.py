@@ -65,7 +65,7 @@ def test_colcon_install_has_the_ros2_run_layout_and_the_node_answers(colcon_inst
     # the ament index (what ros2 run and ros2 pkg list read) lists the package at this prefix
     lookup = subprocess.run(
         [sys.executable, "-c", "from ament_index_python.packages import get_package_prefix as g; "
-         "import drone_energy, drone_energy.model as m; print(g('drone_energy')); print(drone_energy.__file__); "
+         "import drone_energy, drone_energy.config as m; print(g('drone_energy')); print(drone_energy.__file__); "
          "print(m.DEFAULT_CONFIG)"],
         env=env, cwd=tmp_path, capture_output=True, text=True, check=True)
     pkg_prefix, module, config = lookup.stdout.split()

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from scipy import integrate
 
+from drone_energy.config import load_params
 from drone_energy.errors import ConfigError
 from drone_energy.model import (
     ModelParams,
     clip_action,
     expected_holding_cost,
     holding_cost,
-    load_params,
     next_level,
     step_cost,
 )

@@ -25,7 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import Float64MultiArray
 
 from drone_energy import bag, mission
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.evaluate import draw, simulate
 from drone_energy.policies import TablePolicy, policy_from_spec
 from msg_adapters.battery import gauge_channel

@@ -22,7 +22,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.evaluate import Plant, draw, simulate
 from drone_energy.onboard import Decision, DroneController, missions_with_late_steps
 from drone_energy.policies import TablePolicy, policy_from_spec

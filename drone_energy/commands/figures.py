@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from drone_energy.commands.common import add_config_option, load
+from drone_energy.config import share_dir
 from drone_energy.errors import ConfigError, DroneEnergyError
-from drone_energy.model import share_dir
 from drone_energy.policies import TablePolicy, policy_from_spec
 from drone_energy.solver import solve_exact
 

@@ -19,7 +19,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.errors import DroneEnergyError
 from drone_energy.nodes import run_node
 from drone_energy.onboard import Decision, DroneController
