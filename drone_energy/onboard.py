@@ -50,11 +50,15 @@ class DroneController:
         if silence_steps < 1:
             raise ValueError(f"silence_steps must be >= 1, got {silence_steps}")
         self.params = params
-        self.policy = policy
         self.silence_steps = silence_steps
         self.keep = keep
-        self._act_one = getattr(policy, "act_one", None)
+        self.set_policy(policy)
         self.reset()
+
+    def set_policy(self, policy: Policy) -> None:
+        """Decide with `policy` from the next step on (a table reloaded at run time)."""
+        self.policy = policy
+        self._act_one = getattr(policy, "act_one", None)
 
     def reset(self) -> None:
         """Start a new mission: the next call is step 0."""

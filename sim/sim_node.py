@@ -27,7 +27,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -36,9 +35,17 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from drone_energy.commands.common import load_file
-from drone_energy.errors import DroneEnergyError
 from drone_energy.evaluate import Plant, draw
-from drone_energy.nodes import run_node
+from drone_energy.nodes.recipe import (
+    Param,
+    at_least,
+    declare_parameters,
+    non_negative,
+    one_of,
+    positive,
+    run_node,
+    show_readonly,
+)
 from msg_adapters.battery import (
     DEFAULT_CELLS,
     DEFAULT_OCV_CELL_VOLTAGE,
@@ -51,57 +58,52 @@ from msg_adapters.battery import (
 from msg_adapters.qos import SIM_BATTERY_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, true_level_msg
 
-PARAMETERS: tuple[tuple[str, object, str], ...] = (
-    ("drones", 3, "number of drones; drone i lives in namespace <namespace_prefix><i>"),
-    ("namespace_prefix", "/drone_", "namespace prefix of the drones"),
-    ("seed", 0, "seed of evaluate.draw; drone i is its episode i"),
-    ("config", "", "YAML file with a model: section (empty: the embedded defaults)"),
-    ("steps", 0, "mission length in steps (0: the model horizon T)"),
-    ("mode", "lockstep", "lockstep (advance when every drone has decided) or free (one step every 1/rate s)"),
-    ("rate", 10.0, "steps per second in free mode"),
-    ("step_period", 1.0, "seconds of header.stamp between steps (the belief_nodes' step_period)"),
-    ("start_stamp", -1.0, "stamp (s) of step 0; negative: the system time when the mission starts"),
-    ("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers"),
-    ("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)"),
-    ("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)"),
-    ("reset_nodes", True, "call each drone's reset_mission service before step 0"),
-    ("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's battery_state "
-                             "and true_level must have matched before step 0"),
-    ("result_file", "", "write the mission result as JSON here (empty: print only)"),
-    ("ack_timeout", 3.0, "at the end, seconds to wait until every reliable subscriber (a recorder) has acknowledged "
-                         "the last true_level and battery_state (exiting drops unacknowledged samples)"),
-    ("ocv_cells", DEFAULT_CELLS, "cells in series of the simulated pack (voltage field)"),
-    ("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%)"),
-    ("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell"),
+PARAMETERS: tuple[Param, ...] = (
+    Param("drones", 3, "number of drones; drone i lives in namespace <namespace_prefix><i>", at_least(1)),
+    Param("namespace_prefix", "/drone_", "namespace prefix of the drones"),
+    Param("seed", 0, "seed of evaluate.draw; drone i is its episode i", non_negative),
+    Param("config", "", "YAML file with a model: section (empty: the embedded defaults)"),
+    Param("steps", 0, "mission length in steps (0: the model horizon T)", non_negative),
+    Param("mode", "lockstep", "lockstep (advance when every drone has decided) or free (one step every 1/rate s)",
+          one_of("lockstep", "free")),
+    Param("rate", 10.0, "steps per second in free mode", positive),
+    Param("step_period", 1.0, "seconds of header.stamp between steps (the belief_nodes' step_period)", positive),
+    Param("start_stamp", -1.0, "stamp (s) of step 0; negative: the system time when the mission starts"),
+    Param("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers", positive),
+    Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)",
+          non_negative),
+    Param("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)", positive),
+    Param("reset_nodes", True, "call each drone's reset_mission service before step 0"),
+    Param("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's "
+          "battery_state and true_level must have matched before step 0", non_negative),
+    Param("result_file", "", "write the mission result as JSON here (empty: print only)"),
+    Param("ack_timeout", 3.0, "at the end, seconds to wait until every reliable subscriber (a recorder) has "
+          "acknowledged the last true_level and battery_state (exiting drops unacknowledged samples)", non_negative),
+    Param("ocv_cells", DEFAULT_CELLS, "cells in series of the simulated pack (voltage field)", at_least(1)),
+    Param("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%)"),
+    Param("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell"),
 )
 
 
 class SimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_node", **kwargs)
-        for name, default, description in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
-        get = self._param
-        self.params, _ = load_file(get("config"))
-        self.n = int(get("drones"))
-        if self.n < 1:
-            raise DroneEnergyError(f"drones must be >= 1 (got {self.n})")
-        steps = int(get("steps")) or self.params.horizon
-        self.seed = int(get("seed"))
+        p = declare_parameters(self, PARAMETERS)
+        self.params, _ = load_file(p["config"])
+        show_readonly(self, "model", self.params.to_dict(), "model parameter (from `config`; read-only)")
+        self.n = p["drones"]
+        steps = p["steps"] or self.params.horizon
+        self.seed = p["seed"]
         self.plant = Plant(self.params, draw(self.params, self.n, self.seed, steps=steps))
-        self.mode = get("mode")
-        if self.mode not in ("lockstep", "free"):
-            raise DroneEnergyError(f"mode must be lockstep or free (got {self.mode!r})")
-        self.ocv = OcvCurve(int(get("ocv_cells")), tuple(get("ocv_percent")), tuple(get("ocv_cell_voltage")))
-        self.period_ns = int(round(float(get("step_period")) * 1e9))
-        if self.period_ns <= 0:
-            raise DroneEnergyError("step_period must be > 0")
-        self.start_stamp = float(get("start_stamp"))
-        self.step_timeout = float(get("step_timeout"))
-        self.resend_after = float(get("resend_after"))
-        self.result_file = get("result_file")
-        self.ack_timeout = float(get("ack_timeout"))
-        prefix = get("namespace_prefix")
+        self.mode = p["mode"]
+        self.ocv = OcvCurve(p["ocv_cells"], tuple(p["ocv_percent"]), tuple(p["ocv_cell_voltage"]))
+        self.period_ns = int(round(p["step_period"] * 1e9))
+        self.start_stamp = p["start_stamp"]
+        self.step_timeout = p["step_timeout"]
+        self.resend_after = p["resend_after"]
+        self.result_file = p["result_file"]
+        self.ack_timeout = p["ack_timeout"]
+        prefix = p["namespace_prefix"]
         self.names = [f"{prefix}{i}" for i in range(self.n)]
 
         self.battery_pubs = [self.create_publisher(BatteryState, f"{ns}/battery_state", SIM_BATTERY_QOS) for ns in self.names]
@@ -111,8 +113,8 @@ class SimNode(Node):
             for i, ns in enumerate(self.names)
         ]
         self.reset_clients = [self.create_client(Trigger, f"{ns}/reset_mission") for ns in self.names]
-        self.reset_nodes = bool(get("reset_nodes"))
-        self.extra_subscribers = int(get("extra_subscribers"))
+        self.reset_nodes = p["reset_nodes"]
+        self.extra_subscribers = p["extra_subscribers"]
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
@@ -120,21 +122,16 @@ class SimNode(Node):
         self.messages: list[BatteryState] = []
         self.readings = np.zeros(self.n)
         self.state = "waiting"
-        self.deadline = time.monotonic() + float(get("wait_for_nodes"))
+        self.deadline = time.monotonic() + p["wait_for_nodes"]
         self.reset_futures: list = []
         self.done = False
         self.exit_code = 0
         self.result: dict | None = None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.steady = steady
-        self.rate = float(get("rate"))
-        if self.mode == "free" and not self.rate > 0:
-            raise DroneEnergyError(f"rate must be > 0 in free mode (got {self.rate})")
+        self.rate = p["rate"]
         self.create_timer(0.02, self.on_tick, clock=steady)
         self.get_logger().info(f"{self.n} drones, seed {self.seed}, {steps} steps, {self.mode}; waiting for belief_nodes")
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
 
     # ------------------------------------------------------------ start-up
 
@@ -322,7 +319,7 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(SimNode, "sim_node", argv)
+    return run_node(SimNode, "sim_node", argv, PARAMETERS, __doc__)
 
 
 if __name__ == "__main__":

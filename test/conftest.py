@@ -101,6 +101,18 @@ def procs() -> Iterator[Processes]:
         group.stop_all()
 
 
+@pytest.fixture
+def probe(wait_until):
+    """An in-process rclpy node on the session's domain (test/ros_probe.py), closed after the test."""
+    from ros_probe import RosProbe
+
+    p = RosProbe(wait_until)
+    try:
+        yield p
+    finally:
+        p.close()
+
+
 @pytest.fixture(scope="session")
 def dp_table(tmp_path_factory) -> Path:
     """The DP (s_t, S_t) table of the embedded defaults, solved once per session, as a policy file."""

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import QoSProfile
-from ros_probe import RosProbe, exe
+from ros_probe import exe
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -31,15 +31,6 @@ from msg_adapters.runtime import belief_msg, parse_belief
 
 NAN, INF = math.nan, math.inf
 SEC = 1_000_000_000
-
-
-@pytest.fixture
-def probe(wait_until):
-    p = RosProbe(wait_until)
-    try:
-        yield p
-    finally:
-        p.close()
 
 
 @pytest.fixture

@@ -28,17 +28,18 @@ import os
 import signal
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
 from drone_energy.errors import DroneEnergyError
-from drone_energy.nodes import freeze_startup_objects
-from drone_energy.nodes.belief_node import BeliefNode
+from drone_energy.nodes.belief_node import PARAMETERS, BeliefNode
+from drone_energy.nodes.recipe import run_node, usage
 
 
 def parse(argv: list[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="belief_group", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="belief_group", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog="Every hosted node takes belief_node's parameters:\n"
+                                + usage("belief_node", PARAMETERS).split("\n", 2)[2])
     p.add_argument("--first", type=int, default=0, help="index of the first drone")
     p.add_argument("--count", type=int, default=1, help="number of drones hosted")
     p.add_argument("--prefix", default="/drone_", help="namespace prefix (drone i lives in PREFIXi)")
@@ -93,38 +94,22 @@ def restore(node: BeliefNode, step: int, mean: float, var: float, charge: float)
     node.get_logger().info(f"restored at step {step}: belief mean {mean:.3f}, variance {var:.4f}, last charge {charge:g}")
 
 
+def build(args: argparse.Namespace) -> list[BeliefNode]:
+    cls = BeliefNode
+    if args.wait_subscribers:
+        cls = type("WaitingBeliefNode", (WaitingBeliefNode,), {"wait_subscribers": args.wait_subscribers})
+    if args.crash_after is not None:
+        cls = type("CrashingBeliefNode", (CrashingBeliefNode,), {"crash_after": args.crash_after})
+    nodes = [cls(namespace=f"{args.prefix}{i}") for i in range(args.first, args.first + args.count)]
+    if args.restore is not None:
+        restore(nodes[0], *args.restore)
+    return nodes
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    args = parse(argv)
-    rclpy.init(args=argv)
-    nodes: list[BeliefNode] = []
-    executor = SingleThreadedExecutor()
-    code = 0
-    try:
-        cls = BeliefNode
-        if args.wait_subscribers:
-            cls = type("WaitingBeliefNode", (WaitingBeliefNode,), {"wait_subscribers": args.wait_subscribers})
-        if args.crash_after is not None:
-            cls = type("CrashingBeliefNode", (CrashingBeliefNode,), {"crash_after": args.crash_after})
-        for i in range(args.first, args.first + args.count):
-            node = cls(namespace=f"{args.prefix}{i}")
-            nodes.append(node)
-            executor.add_node(node)
-        if args.restore is not None:
-            restore(nodes[0], *args.restore)
-        freeze_startup_objects()
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (DroneEnergyError, ValueError) as exc:
-        print(f"belief_group: error: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    args = parse(argv)  # argparse prints --help itself
+    return run_node(lambda: build(args), "belief_group", argv)
 
 
 if __name__ == "__main__":

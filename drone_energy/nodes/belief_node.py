@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -20,8 +19,18 @@ from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from drone_energy.commands.common import load_file
-from drone_energy.errors import DroneEnergyError
-from drone_energy.nodes import run_node
+from drone_energy.nodes.recipe import (
+    Param,
+    at_least,
+    declare_parameters,
+    either,
+    equal_to,
+    non_negative,
+    one_of,
+    positive,
+    run_node,
+    show_readonly,
+)
 from drone_energy.onboard import Decision, DroneController
 from drone_energy.policies import policy_from_spec
 from msg_adapters.battery import (
@@ -35,62 +44,64 @@ from msg_adapters.battery import (
 )
 from msg_adapters.runtime import belief_msg, diagnostic_status
 
-#: (name, default, description) of every parameter; config/belief_node.yaml mirrors it.
-PARAMETERS: tuple[tuple[str, object, str], ...] = (
-    ("config", "", "YAML file with model: and solver: sections (empty: the embedded defaults)"),
-    ("policy", "dp", "policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR"),
-    ("step_period", 1.0, "seconds of header.stamp per model step; step = round((stamp - start) / step_period)"),
-    ("mission_start", -1.0, "stamp (s) of step 0; negative: the stamp of the first reading after start or reset"),
-    ("miss_after", 1.5, "a step with no reading by start + (step + miss_after) * step_period is taken predict-only "
-                        "(0: only when a later reading arrives)"),
-    ("silence_steps", 5, "consecutive predict-only steps that trigger the silence failsafe (charge to full)"),
-    ("max_age", 0.0, "readings older than this many seconds on arrival are rejected as stale (0: no check)"),
-    ("max_gap_steps", 1000, "a reading more than this many steps ahead is rejected (out_of_range stamp)"),
-    ("battery_qos", "sensor_data", "QoS of the battery_state subscription: sensor_data (best effort) or default (reliable)"),
-    ("qos_depth", 10, "history depth of the battery_state subscription"),
-    ("ocv_cells", DEFAULT_CELLS, "cells in series, for the voltage fallback"),
-    ("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%), increasing"),
-    ("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell at ocv_percent"),
-    ("ocv_margin", 0.1, "volts per cell beyond the curve's ends still accepted (clamped to 0 or 100 %)"),
-    ("diagnostics_period", 1.0, "seconds between /diagnostics messages"),
+#: Every parameter, typed by its default; config/belief_node.yaml mirrors it. `dynamic` ones accept `ros2 param set`.
+PARAMETERS: tuple[Param, ...] = (
+    Param("config", "", "YAML file with model: and solver: sections (empty: the embedded defaults)"),
+    Param("policy", "dp", "policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, "
+          "actor:DIR; a new value is loaded at run time and used from the next step", dynamic=True),
+    Param("step_period", 1.0, "seconds of header.stamp per model step; step = round((stamp - start) / step_period)",
+          positive),
+    Param("mission_start", -1.0, "stamp (s) of step 0; negative: the stamp of the first reading after start or reset"),
+    Param("miss_after", 1.5, "a step with no reading by start + (step + miss_after) * step_period is taken predict-only "
+          "(0: only when a later reading arrives)", either(equal_to(0.0), at_least(0.5), message="must be 0 or >= 0.5")),
+    Param("silence_steps", 5, "consecutive predict-only steps that trigger the silence failsafe (charge to full)",
+          at_least(1), dynamic=True),
+    Param("max_age", 0.0, "readings older than this many seconds on arrival are rejected as stale (0: no check)",
+          non_negative),
+    Param("max_gap_steps", 1000, "a reading more than this many steps ahead is rejected (out_of_range stamp)",
+          at_least(1)),
+    Param("battery_qos", "sensor_data", "QoS of the battery_state subscription: sensor_data (best effort) or default "
+          "(reliable)", one_of("sensor_data", "default")),
+    Param("qos_depth", 10, "history depth of the battery_state subscription", at_least(1)),
+    Param("ocv_cells", DEFAULT_CELLS, "cells in series, for the voltage fallback", at_least(1)),
+    Param("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%), increasing"),
+    Param("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell at ocv_percent"),
+    Param("ocv_margin", 0.1, "volts per cell beyond the curve's ends still accepted (clamped to 0 or 100 %)",
+          non_negative),
+    Param("diagnostics_period", 1.0, "seconds between /diagnostics messages", at_least(0.05), dynamic=True),
 )
 
 
 class BeliefNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("belief_node", **kwargs)
-        for name, default, description in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
-        get = self._param
-        params, solver_options = load_file(get("config"))
-        self.policy = policy_from_spec(get("policy"), params, solver_options)
-        self.controller = DroneController(params, self.policy, silence_steps=int(get("silence_steps")), keep=False)
-        self.ocv = OcvCurve(int(get("ocv_cells")), tuple(get("ocv_percent")), tuple(get("ocv_cell_voltage")),
-                            float(get("ocv_margin")))
-        period = float(get("step_period"))
-        if not period > 0:
-            raise DroneEnergyError(f"step_period must be > 0 (got {period})")
-        start = float(get("mission_start"))
+        p = declare_parameters(self, PARAMETERS, on_change=self.on_parameters)
+        params, self.solver_options = load_file(p["config"])
+        show_readonly(self, "model", params.to_dict(), "model parameter (from `config`; read-only)")
+        self.policy = policy_from_spec(p["policy"], params, self.solver_options)
+        self.controller = DroneController(params, self.policy, silence_steps=p["silence_steps"], keep=False)
+        self.ocv = OcvCurve(p["ocv_cells"], tuple(p["ocv_percent"]), tuple(p["ocv_cell_voltage"]), p["ocv_margin"])
+        period = p["step_period"]
+        start = p["mission_start"]
         self.steps = StepClock(int(round(period * 1e9)), int(round(start * 1e9)) if start >= 0 else None,
-                               max_gap=int(get("max_gap_steps")))
-        self.miss_after = float(get("miss_after"))
-        self.max_age_ns = int(round(float(get("max_age")) * 1e9))
+                               max_gap=p["max_gap_steps"])
+        self.miss_after = p["miss_after"]
+        self.max_age_ns = int(round(p["max_age"] * 1e9))
         self._reset_counters()
 
-        qos_name = get("battery_qos")
+        qos_name = p["battery_qos"]
         if qos_name == "sensor_data":
-            qos = QoSProfile(depth=int(get("qos_depth")), reliability=qos_profile_sensor_data.reliability,
+            qos = QoSProfile(depth=p["qos_depth"], reliability=qos_profile_sensor_data.reliability,
                              durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
-        elif qos_name == "default":
-            qos = QoSProfile(depth=int(get("qos_depth")))
         else:
-            raise DroneEnergyError(f"battery_qos must be sensor_data or default (got {qos_name!r})")
+            qos = QoSProfile(depth=p["qos_depth"])
         self.cmd_pub = self.create_publisher(Float32, "recharge_cmd", 10)
         self.belief_pub = self.create_publisher(Float64MultiArray, "belief", 50)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(BatteryState, "battery_state", self.on_battery, qos)
         self.create_service(Trigger, "reset_mission", self.on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.steady = steady
         # One-shot style: armed to the current step's deadline after every decision, so the executor does
         # not wake up between readings (a polling watchdog put its wake-ups into the reading-to-command tail).
         self.watchdog = self.create_timer(period, self.on_watchdog, clock=steady)
@@ -98,14 +109,24 @@ class BeliefNode(Node):
         # Never re-armed sooner than the old polling period: steps long past (e.g. virtual stamps with
         # miss_after > 0) are caught up max_gap_steps per wake-up at that pace, not in a busy loop.
         self.watchdog_min_wait_ns = int(round(min(0.05, period / 4) * 1e9))
-        self.create_timer(float(get("diagnostics_period")), self.publish_diagnostics, clock=steady)
+        self.diag_timer = self.create_timer(p["diagnostics_period"], self.publish_diagnostics, clock=steady)
         self._arm_watchdog(self.get_clock().now().nanoseconds)  # a fixed mission_start has deadlines already
         self.get_logger().info(
             f"policy {self.policy.name}, step_period {period} s, battery_qos {qos_name}; waiting for battery_state"
         )
 
-    def _param(self, name: str):
-        return self.get_parameter(name).value
+    def on_parameters(self, changed: dict[str, object]) -> None:
+        """The run-time changeable parameters (PARAMETERS with dynamic=True); raising refuses the change."""
+        if "policy" in changed:
+            policy = policy_from_spec(str(changed["policy"]), self.controller.params, self.solver_options)
+            self.policy = policy
+            self.controller.set_policy(policy)
+        if "silence_steps" in changed:
+            self.controller.silence_steps = int(changed["silence_steps"])
+        if "diagnostics_period" in changed:
+            self.destroy_timer(self.diag_timer)
+            self.diag_timer = self.create_timer(float(changed["diagnostics_period"]), self.publish_diagnostics,
+                                                clock=self.steady)
 
     def _reset_counters(self) -> None:
         self.received = 0
@@ -212,7 +233,7 @@ class BeliefNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(BeliefNode, "belief_node", argv)
+    return run_node(BeliefNode, "belief_node", argv, PARAMETERS, __doc__)
 
 
 if __name__ == "__main__":

@@ -23,13 +23,11 @@ from collections import Counter
 from datetime import UTC, datetime
 from pathlib import Path
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from drone_energy import bag
+from drone_energy.nodes.recipe import Param, at_least, declare_parameters, non_negative, one_of, positive, run_node
 from msg_adapters.qos import SIM_TOPIC_QOS
 
 DEFAULT_TOPICS = [
@@ -48,25 +46,25 @@ RUNTIME_TOPICS = {
     "true_level": "std_msgs/msg/Float64MultiArray",
 }
 
-#: name -> (default, description); every setting is a declared ROS parameter.
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "output": ("", "bag directory to create (default: mission_<UTC time> in the working directory)"),
-    "topics": (DEFAULT_TOPICS, "topic name patterns to record (shell globs: * matches within and across names)"),
-    "exclude": ([""], "topic name patterns never recorded"),
-    "poll_period": (0.5, "seconds between looks at the ROS graph for new matching topics"),
-    "flush_period": (0.5, "seconds between chunk flushes (fsync): the most a kill -9 can lose"),
-    "chunk_size": (262144, "bytes of messages per MCAP chunk before it is written"),
-    "compression": ("zstd", "chunk compression: zstd, lz4 or none"),
-    "max_bag_size": (0, "bytes per .mcap file before a new one is started (0: no split)"),
-    "max_bag_duration": (0.0, "seconds per .mcap file before a new one is started (0: no split)"),
-    "min_free_mb": (16, "MiB that must be free on the output file system at start"),
-    "queue_depth": (1000, "subscription queue depth (keep-last) per topic"),
-    "expect_drones": (0, "subscribe at start, before any publisher exists, to the runtime topics of drones "
-                         "0..N-1 (and /diagnostics) that match `topics`, so that no first message is missed"),
-    "namespace_prefix": ("/drone_", "namespace prefix of the drones, for expect_drones"),
-    "status_file": ("", "JSON file rewritten whenever a subscription gets matched: {output, matched, waiting} "
-                        "(empty: none); wait on it before starting a mission"),
-}
+#: Every setting is a declared, read-only ROS parameter (drone_energy.nodes.recipe).
+PARAMETERS: tuple[Param, ...] = (
+    Param("output", "", "bag directory to create (default: mission_<UTC time> in the working directory)"),
+    Param("topics", DEFAULT_TOPICS, "topic name patterns to record (shell globs: * matches within and across names)"),
+    Param("exclude", [""], "topic name patterns never recorded"),
+    Param("poll_period", 0.5, "seconds between looks at the ROS graph for new matching topics", positive),
+    Param("flush_period", 0.5, "seconds between chunk flushes (fsync): the most a kill -9 can lose", positive),
+    Param("chunk_size", 262144, "bytes of messages per MCAP chunk before it is written", at_least(1)),
+    Param("compression", "zstd", "chunk compression: zstd, lz4 or none", one_of("zstd", "lz4", "none")),
+    Param("max_bag_size", 0, "bytes per .mcap file before a new one is started (0: no split)", non_negative),
+    Param("max_bag_duration", 0.0, "seconds per .mcap file before a new one is started (0: no split)", non_negative),
+    Param("min_free_mb", 16, "MiB that must be free on the output file system at start", non_negative),
+    Param("queue_depth", 1000, "subscription queue depth (keep-last) per topic", at_least(1)),
+    Param("expect_drones", 0, "subscribe at start, before any publisher exists, to the runtime topics of drones "
+          "0..N-1 (and /diagnostics) that match `topics`, so that no first message is missed", non_negative),
+    Param("namespace_prefix", "/drone_", "namespace prefix of the drones, for expect_drones"),
+    Param("status_file", "", "JSON file rewritten whenever a subscription gets matched: {output, matched, waiting} "
+          "(empty: none); wait on it before starting a mission"),
+)
 
 
 def message_class(msgtype: str) -> type:
@@ -139,23 +137,19 @@ def matches(topic: str, include: list[str], exclude: list[str]) -> bool:
 class RecorderNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__("recorder", **kwargs)
-        for key, (default, text) in PARAMETERS.items():
-            self.declare_parameter(key, default, ParameterDescriptor(description=text))
-        get = self.get_parameter
-        output = get("output").value or f"mission_{datetime.now(UTC):%Y_%m_%d-%H_%M_%S}"
-        self.include = [str(p) for p in get("topics").value]
-        self.exclude = [str(p) for p in get("exclude").value]
-        self.depth = int(get("queue_depth").value)
-        size = int(get("max_bag_size").value)
-        duration = float(get("max_bag_duration").value)
+        p = declare_parameters(self, PARAMETERS)
+        output = p["output"] or f"mission_{datetime.now(UTC):%Y_%m_%d-%H_%M_%S}"
+        self.include = list(p["topics"])
+        self.exclude = list(p["exclude"])
+        self.depth = p["queue_depth"]
         self.writer = bag.BagWriter(
             output,
-            chunk_size=int(get("chunk_size").value),
-            compression=str(get("compression").value),
-            flush_period=float(get("flush_period").value),
-            split_size=size or None,
-            split_duration=duration or None,
-            min_free=int(get("min_free_mb").value) * 2**20,
+            chunk_size=p["chunk_size"],
+            compression=p["compression"],
+            flush_period=p["flush_period"],
+            split_size=p["max_bag_size"] or None,
+            split_duration=p["max_bag_duration"] or None,
+            min_free=p["min_free_mb"] * 2**20,
             custom_data={"recorder": "drone_energy recorder_node", "patterns": ",".join(self.include)},
         )
         self.failed: str | None = None
@@ -165,17 +159,16 @@ class RecorderNode(Node):
         self.qos: dict[str, QoSProfile] = {}  # topic -> QoS of its subscription
         self.matched: set[str] = set()  # subscriptions with at least one matched publisher
         self.received: Counter[str] = Counter()  # messages per topic
-        status = str(get("status_file").value)
-        self.status_file = Path(status) if status else None
-        prefix = str(get("namespace_prefix").value)
-        names = [f"{prefix}{i}/{t}" for i in range(int(get("expect_drones").value)) for t in RUNTIME_TOPICS]
+        self.status_file = Path(p["status_file"]) if p["status_file"] else None
+        prefix = p["namespace_prefix"]
+        names = [f"{prefix}{i}/{t}" for i in range(p["expect_drones"]) for t in RUNTIME_TOPICS]
         for topic in names + (["/diagnostics"] if names else []):
             msgtype = RUNTIME_TOPICS.get(topic.rsplit("/", 1)[-1], "diagnostic_msgs/msg/DiagnosticArray")
             if matches(topic, self.include, self.exclude):
                 self.expected[topic] = msgtype
                 self._subscribe(topic, msgtype, expected_qos(topic, self.depth))
-        self.create_timer(float(get("poll_period").value), self.poll)
-        self.create_timer(float(get("flush_period").value), self.flush)
+        self.create_timer(p["poll_period"], self.poll)
+        self.create_timer(p["flush_period"], self.flush)
         self.get_logger().info(f"recording {', '.join(self.include)} into {self.writer.path}")
         self.poll()
 
@@ -273,6 +266,13 @@ class RecorderNode(Node):
         raise SystemExit(1)
 
     def finish(self) -> None:
+        """On every exit (run_node): finish the bag; after a failure, best effort only."""
+        if self.failed:
+            try:  # what was flushed before the failure is readable either way
+                self.writer.close()
+            except bag.BagError:
+                pass
+            return
         try:
             self.writer.close()
         except bag.BagError as exc:
@@ -284,39 +284,8 @@ class RecorderNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    code = 0
-    try:
-        node = RecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except bag.BagError as exc:
-        print(f"recorder_node: error: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    finally:
-        if node is not None and node.failed:
-            try:  # best effort: what was flushed before the failure is readable either way
-                node.writer.close()
-            except bag.BagError:
-                pass
-        elif node is not None:
-            try:
-                node.finish()
-            except SystemExit as exc:
-                code = int(exc.code or 1)
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_node(RecorderNode, "recorder_node", argv, PARAMETERS, __doc__)
 
 
 if __name__ == "__main__":
     sys.exit(main())
-
