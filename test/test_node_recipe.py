@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from ros_probe import exe
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.nodes.belief_node import PARAMETERS as BELIEF
 from drone_energy.nodes.recipe import Param, ParameterError, at_least, positive, usage, validate, wants_help
 from drone_energy.nodes.recorder_node import PARAMETERS as RECORDER
