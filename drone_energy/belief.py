@@ -40,7 +40,12 @@ def _updated(mean, var, reading, r):
 
 def _predicted(p: ModelParams, mean, var, action):
     """The time update's formulas, on floats or arrays: mean + a - Dbar, var + sigma_D^2."""
-    return mean + action - p.mean_consumption, var + p.sd_consumption**2
+    return _predicted_with(mean, var, action, p.mean_consumption, p.sd_consumption**2)
+
+
+def _predicted_with(mean, var, action, consumption_mean, consumption_var):
+    """The time update for a step whose consumption has its own law (e.g. a drone on a charging pad)."""
+    return mean + action - consumption_mean, var + consumption_var
 
 
 def correct(mean: np.ndarray, var: np.ndarray, reading: np.ndarray, sd_observation: float) -> Belief:
@@ -64,6 +69,15 @@ def prior(p: ModelParams, shape: tuple[int, ...] = ()) -> Belief:
 def predict(p: ModelParams, b: Belief, action: np.ndarray) -> Belief:
     """Time update after action a: mean + a - Dbar, var + sigma_D^2."""
     return Belief(*_predicted(p, b.mean, b.var, np.asarray(action, dtype=float)))
+
+
+def predict_consuming(b: Belief, action: np.ndarray, consumption_mean, consumption_var) -> Belief:
+    """Time update when this step's consumption is N(consumption_mean, consumption_var), per drone.
+
+    `predict` is the case of the model's law (Dbar, sigma_D^2); drones on a charging pad
+    (drone_energy.pads) consume nothing, and hovering drones a documented fraction.
+    """
+    return Belief(*_predicted_with(b.mean, b.var, np.asarray(action, dtype=float), consumption_mean, consumption_var))
 
 
 def initial(p: ModelParams, reading: np.ndarray) -> Belief:
@@ -120,9 +134,13 @@ def stationary_variance(p: ModelParams) -> float:
     return float((-d + np.sqrt(d * d + 4.0 * d * r)) / 2.0)
 
 
-def transition_variance(p: ModelParams, var: np.ndarray | float) -> np.ndarray:
-    """q = (var + sD^2)^2 / (var + sD^2 + sigma_eta^2): variance of the next belief mean."""
-    pv = np.asarray(var, dtype=float) + p.sd_consumption**2
+def transition_variance(p: ModelParams, var: np.ndarray | float, consumption_var: float | None = None) -> np.ndarray:
+    """q = (var + sD^2)^2 / (var + sD^2 + sigma_eta^2): variance of the next belief mean.
+
+    `consumption_var` replaces sigma_D^2 for a step with another consumption law (a pad, a hover).
+    """
+    dv = p.sd_consumption**2 if consumption_var is None else consumption_var
+    pv = np.asarray(var, dtype=float) + dv
     return pv**2 / (pv + p.sd_observation**2)
 
 

@@ -1,0 +1,327 @@
+"""Vectorized swarm simulator for shared charging pads (the model of drone_energy/pads/__init__.py).
+
+B independent swarms of N drones run side by side (arrays of shape (B, N)).
+Random inputs come from `evaluate.draw` (drone i of swarm b is episode b N + i),
+so the same seed gives every policy the same x_0, D and eta: policies pair.
+Costs, the true dynamics and the filter are the core's (`model.holding_cost`,
+`model.charge_cost`, `model.next_level`, `belief.correct`/`predict_consuming`);
+this module only adds who is where (flying, queued, on a pad) and the pads.
+
+A step is split in two so that a centralized controller can look in between:
+`observe()` (readings, belief update) and `act(requests, policy)` (queue, pad
+grants, charging, consumption, cost).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from drone_energy import belief
+from drone_energy.evaluate import draw
+from drone_energy.model import ModelParams, charge_cost, clip_action, holding_cost, next_level
+from drone_energy.pads.params import PadParams
+
+FLY, WAIT, PAD = 0, 1, 2
+ALLOCATORS = ("fifo", "priority")
+#: Waits of this many steps or more share the last column of the hazard counts.
+HAZARD_COLUMNS = 40
+
+
+@dataclass(frozen=True)
+class SwarmDraws:
+    """x0 (B, N), consumption (B, N, T), noise (B, N, T)."""
+
+    x0: np.ndarray
+    consumption: np.ndarray
+    noise: np.ndarray
+
+    @property
+    def swarms(self) -> int:
+        return self.x0.shape[0]
+
+    @property
+    def drones(self) -> int:
+        return self.x0.shape[1]
+
+    @property
+    def steps(self) -> int:
+        return self.consumption.shape[2]
+
+    def head(self, swarms: int) -> SwarmDraws:
+        """The first `swarms` swarms (the same numbers: a paired sub-comparison)."""
+        return SwarmDraws(self.x0[:swarms], self.consumption[:swarms], self.noise[:swarms])
+
+
+def draw_swarms(p: ModelParams, swarms: int, drones: int, seed: int, steps: int | None = None) -> SwarmDraws:
+    """Draws of `swarms` swarms of `drones` drones: `evaluate.draw` of swarms*drones episodes, reshaped."""
+    if swarms < 1 or drones < 1:
+        raise ValueError(f"need swarms >= 1 and drones >= 1, got {swarms}, {drones}")
+    d = draw(p, swarms * drones, seed, steps)
+    T = d.consumption.shape[1]
+    return SwarmDraws(d.x0.reshape(swarms, drones), d.consumption.reshape(swarms, drones, T),
+                      d.noise.reshape(swarms, drones, T))
+
+
+class PadPolicy(Protocol):
+    name: str
+    allocator: str  # "fifo": first come first served; "priority": highest risk of falling below x_safe first
+
+    def request(self, sim: PadSim) -> np.ndarray:
+        """(B, N) bool: which drones ask for a pad now (only flying drones' entries count)."""
+        ...
+
+    def target(self, sim: PadSim) -> np.ndarray:
+        """(B, N): the level to charge up to, for drones granted a pad now."""
+        ...
+
+
+def risk_score(p: ModelParams, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """A monotone transform of P(x - D < x_safe) over the next flying step: (x_safe - mu) / sd.
+
+    mu, sd^2 are the belief's own time update (`belief.predict`), so the ordering is
+    exactly that of the per-step critical-event probability, without computing it.
+    """
+    nxt = belief.predict(p, belief.Belief(mean, var), 0.0)
+    return (p.x_safe - nxt.mean) / np.sqrt(np.maximum(nxt.var, 1e-300))
+
+
+@dataclass
+class PadResult:
+    """Outcome of one policy on B swarms; every per-swarm array is (B,)."""
+
+    policy: str
+    drones: int
+    pads: int
+    cost: np.ndarray  # discounted swarm cost / N
+    undiscounted: np.ndarray  # undiscounted swarm cost / N
+    critical: np.ndarray  # airborne steps with x + a - D < x_safe, per drone
+    failures: np.ndarray  # airborne steps with x + a - D < 0, per drone
+    utilization: np.ndarray  # busy pad-steps / (C T)
+    charges: np.ndarray  # charges per drone
+    wait_steps: np.ndarray  # queue steps per drone
+    mean_wait: np.ndarray  # queue steps per charge (NaN: no charge)
+    max_wait: np.ndarray  # longest wait of the swarm
+    drone_cost: np.ndarray = field(repr=False)  # (B, N) discounted cost of each drone
+
+    @property
+    def swarms(self) -> int:
+        return self.cost.size
+
+    def summary(self) -> dict:
+        def ms(a: np.ndarray) -> tuple[float, float]:
+            a = a[np.isfinite(a)]
+            if a.size == 0:
+                return math.nan, math.nan
+            return float(a.mean()), float(a.std(ddof=1) / math.sqrt(a.size)) if a.size > 1 else math.nan
+
+        out = {"policy": self.policy, "drones": self.drones, "pads": self.pads, "swarms": self.swarms}
+        for key in ("cost", "undiscounted", "critical", "failures", "utilization", "charges", "wait_steps",
+                    "mean_wait"):
+            out[key], out[f"{key}_se"] = ms(getattr(self, key))
+        out["max_wait"] = int(self.max_wait.max()) if self.max_wait.size else 0
+        return out
+
+
+@dataclass
+class PairedPads:
+    """a - b per swarm on the same draws: cost per drone and critical events per drone."""
+
+    cost: float
+    cost_se: float
+    critical: float
+    critical_se: float
+
+
+def compare_pads(a: PadResult, b: PadResult) -> PairedPads:
+    """Paired difference of two runs on the same draws (SEs over swarms)."""
+    if a.swarms != b.swarms or a.drones != b.drones:
+        raise ValueError("a paired comparison needs runs on the same draws")
+
+    def pair(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        d = u - v
+        return float(d.mean()), float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
+
+    return PairedPads(*pair(a.cost, b.cost), *pair(a.critical, b.critical))
+
+
+class PadSim:
+    """The state of B swarms of N drones sharing C pads each, stepped by `observe` then `act`."""
+
+    def __init__(self, p: ModelParams, pp: PadParams, d: SwarmDraws) -> None:
+        self.p, self.pp, self.d = p, pp, d
+        B, N = d.x0.shape
+        self.t = 0
+        self.observed = False
+        self.weight = 1.0
+        self.x = d.x0.copy()
+        self.b: belief.Belief | None = None
+        self.mode = np.full((B, N), FLY, dtype=np.int8)
+        self.wait_since = np.zeros((B, N), dtype=np.int64)
+        self.steps_left = np.zeros((B, N), dtype=np.int64)
+        self.remaining = np.zeros((B, N))
+        # what the filter assumes about the previous step: charge added, consumption law
+        self.prev_action = np.zeros((B, N))
+        self.prev_cmean = np.zeros((B, N))
+        self.prev_cvar = np.zeros((B, N))
+        self.discounted = np.zeros((B, N))
+        self.undiscounted = np.zeros((B, N))
+        self.failures = np.zeros((B, N), dtype=np.int64)
+        self.critical = np.zeros((B, N), dtype=np.int64)
+        self.charges = np.zeros((B, N), dtype=np.int64)
+        self.wait_steps = np.zeros((B, N), dtype=np.int64)
+        self.waited_total = np.zeros((B, N), dtype=np.int64)  # queue steps of the charges granted so far
+        self.max_wait = np.zeros(B, dtype=np.int64)
+        self.pad_busy = np.zeros(B, dtype=np.int64)
+        # grants among drones waiting j steps at step t, for the mean-field wait law
+        self.hazard_den = np.zeros((d.steps, HAZARD_COLUMNS), dtype=np.int64)
+        self.hazard_num = np.zeros((d.steps, HAZARD_COLUMNS), dtype=np.int64)
+
+    # ----------------------------------------------------------------- views
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.x.shape
+
+    @property
+    def done(self) -> bool:
+        return self.t >= self.d.steps
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.b.mean
+
+    @property
+    def var(self) -> np.ndarray:
+        return self.b.var
+
+    # ----------------------------------------------------------------- a step
+
+    def observe(self) -> None:
+        """Readings y_t = x_t + eta_t of every drone (on a pad too) and the belief update."""
+        if self.done or self.observed:
+            raise RuntimeError("observe() once per step, before act()")
+        y = self.x + self.d.noise[:, :, self.t]
+        if self.t == 0:
+            self.b = belief.initial(self.p, y)
+        else:
+            pr = belief.predict_consuming(self.b, self.prev_action, self.prev_cmean, self.prev_cvar)
+            self.b = belief.correct(pr.mean, pr.var, y, self.p.sd_observation)
+        self.observed = True
+
+    def act(self, requests: np.ndarray, policy: PadPolicy) -> None:
+        """Queue the requesting flying drones, grant free pads, charge, consume, pay; advance to t+1."""
+        if not self.observed:
+            raise RuntimeError("act() needs observe() first")
+        p, pp, t = self.p, self.pp, self.t
+        new = (self.mode == FLY) & np.asarray(requests, dtype=bool)
+        self.mode[new] = WAIT
+        self.wait_since[new] = t
+        charge = self._grant(policy)
+
+        on_pad = self.mode == PAD
+        last = on_pad & (self.steps_left == 1)  # tops up and takes off: flies this step
+        waiting = self.mode == WAIT
+        flying = (self.mode == FLY) | last
+        air_wait = waiting & (pp.wait_mode == "air")
+        a_step = np.where(on_pad, np.where(last, self.remaining, pp.charge_rate), 0.0)
+        D = self.d.consumption[:, :, t]
+        hover_mean, hover_var = pp.wait_consumption(p.mean_consumption, p.sd_consumption**2)
+        d = np.where(flying, D, np.where(air_wait, pp.hover_factor * D, 0.0))
+        z = self.x + a_step - d
+        # w for every step out of service: queued, or on a pad before the take-off step
+        # (without it a pad would be a free place to sit: no consumption, h only).
+        cost = charge + holding_cost(p, z) + pp.wait_cost * (waiting | (on_pad & ~last))
+        self.discounted += self.weight * cost
+        self.undiscounted += cost
+        airborne = flying | air_wait
+        self.failures += airborne & (z < 0)
+        self.critical += airborne & (z < p.x_safe)
+        self.x = next_level(self.x, a_step, d)
+        self.prev_action = a_step
+        self.prev_cmean = np.where(flying, p.mean_consumption, np.where(air_wait, hover_mean, 0.0))
+        self.prev_cvar = np.where(flying, p.sd_consumption**2, np.where(air_wait, hover_var, 0.0))
+        self.remaining = np.where(on_pad, self.remaining - a_step, 0.0)
+        self.steps_left = np.where(on_pad, self.steps_left - 1, 0)
+        self.mode[last] = FLY
+        self.pad_busy += on_pad.sum(axis=1)
+        self.wait_steps += waiting
+        self.t += 1
+        self.weight *= p.discount
+        self.observed = False
+
+    def _grant(self, policy: PadPolicy) -> np.ndarray:
+        """Give free pads to queued drones in the allocator's order; returns this step's charge costs."""
+        B, N = self.shape
+        waiting = self.mode == WAIT
+        charge = np.zeros((B, N))
+        if not waiting.any():
+            return charge
+        free = self.pp.pads - (self.mode == PAD).sum(axis=1)
+        if policy.allocator == "priority":
+            key = -risk_score(self.p, self.mean, self.var)
+        elif policy.allocator == "fifo":
+            key = self.wait_since.astype(float)
+        else:
+            raise ValueError(f"allocator must be one of {', '.join(ALLOCATORS)}, got {policy.allocator!r}")
+        key = np.where(waiting, key, np.inf)
+        order = np.argsort(key, axis=1, kind="stable")  # ties: lower drone index first
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, np.arange(N)[None, :].repeat(B, axis=0), axis=1)
+        granted = waiting & (rank < free[:, None])
+        waited = self.t - self.wait_since
+        col = np.minimum(waited, HAZARD_COLUMNS - 1)
+        np.add.at(self.hazard_den[self.t], col[waiting], 1)
+        np.add.at(self.hazard_num[self.t], col[granted], 1)
+        if not granted.any():
+            return charge
+        amount = np.where(granted, clip_action(self.mean, policy.target(self) - self.mean), 0.0)
+        # A queued drone whose target is already met (e.g. it waited on the ground and a reading
+        # raised its mean) leaves the queue without charging.
+        declined = granted & (amount <= 0)
+        self.mode[declined] = FLY
+        granted &= amount > 0
+        self.mode[granted] = PAD
+        self.remaining = np.where(granted, amount, self.remaining)
+        self.steps_left = np.where(granted, self.pp.charge_steps(amount), self.steps_left)
+        self.charges += granted
+        self.waited_total += np.where(granted, waited, 0)
+        self.max_wait = np.maximum(self.max_wait, np.where(granted, waited, 0).max(axis=1))
+        # K + c a is paid when the charge starts (the whole charge is bought then).
+        return np.where(granted, charge_cost(self.p, amount), 0.0)
+
+    def step(self, policy: PadPolicy) -> None:
+        self.observe()
+        self.act(policy.request(self), policy)
+
+    # ----------------------------------------------------------------- results
+
+    def result(self, name: str) -> PadResult:
+        N = self.shape[1]
+        charges = self.charges.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean_wait = np.where(charges > 0, self.waited_total.sum(axis=1) / np.maximum(charges, 1), np.nan)
+        return PadResult(
+            policy=name, drones=N, pads=self.pp.pads,
+            cost=self.discounted.sum(axis=1) / N,
+            undiscounted=self.undiscounted.sum(axis=1) / N,
+            critical=self.critical.sum(axis=1) / N,
+            failures=self.failures.sum(axis=1) / N,
+            utilization=self.pad_busy / (self.pp.pads * max(self.t, 1)),
+            charges=charges / N,
+            wait_steps=self.wait_steps.sum(axis=1) / N,
+            mean_wait=mean_wait,
+            max_wait=self.max_wait.copy(),
+            drone_cost=self.discounted.copy(),
+        )
+
+
+def run_pads(p: ModelParams, pp: PadParams, policy: PadPolicy, d: SwarmDraws) -> tuple[PadResult, PadSim]:
+    """Run `policy` on the draws to the end; returns the result and the final state (wait counts)."""
+    sim = PadSim(p, pp, d)
+    while not sim.done:
+        sim.step(policy)
+    return sim.result(getattr(policy, "name", type(policy).__name__)), sim
