@@ -28,7 +28,8 @@ too: the gauge works on the ground) -> belief update (the time update uses
 the law of the previous step's consumption: Dbar, hover, or none) -> flying
 drones decide whether to ask for a pad -> free pads (freed by drones that took
 off in the previous step) are granted to queued drones in the allocator's
-order (FIFO, or priority: highest risk of falling below x_safe first), and a
+order (FIFO, or priority: highest P(x - D < x_safe) over the next flying
+step first, `risk.step_risk`; ties: lower belief mean, then drone index), and a
 granted drone picks its target level -> charging, consumption, cost. A queued
 drone stays queued until granted. Swarm cost: the sum over drones of
 sum_t alpha^t cost_t; reported per drone. Critical events and failures count

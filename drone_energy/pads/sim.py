@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from drone_energy import belief
+from drone_energy import belief, risk
 from drone_energy.evaluate import draw
 from drone_energy.model import ModelParams, charge_cost, clip_action, holding_cost, next_level
 from drone_energy.pads.params import PadParams
@@ -77,16 +77,6 @@ class PadPolicy(Protocol):
     def target(self, sim: PadSim) -> np.ndarray:
         """(B, N): the level to charge up to, for drones granted a pad now."""
         ...
-
-
-def risk_score(p: ModelParams, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
-    """A monotone transform of P(x - D < x_safe) over the next flying step: (x_safe - mu) / sd.
-
-    mu, sd^2 are the belief's own time update (`belief.predict`), so the ordering is
-    exactly that of the per-step critical-event probability, without computing it.
-    """
-    nxt = belief.predict(p, belief.Belief(mean, var), 0.0)
-    return (p.x_safe - nxt.mean) / np.sqrt(np.maximum(nxt.var, 1e-300))
 
 
 @dataclass
@@ -262,13 +252,16 @@ class PadSim:
             return charge
         free = self.pp.pads - (self.mode == PAD).sum(axis=1)
         if policy.allocator == "priority":
-            key = -risk_score(self.p, self.mean, self.var)
+            # P(x - D < x_safe) over the next flying step (risk.step_risk, issue 11); it saturates
+            # at 1 for the very low, who are then ordered by belief mean.
+            key = -risk.step_risk(self.p, self.mean, self.var, 0.0)[0]
         elif policy.allocator == "fifo":
             key = self.wait_since.astype(float)
         else:
             raise ValueError(f"allocator must be one of {', '.join(ALLOCATORS)}, got {policy.allocator!r}")
         key = np.where(waiting, key, np.inf)
-        order = np.argsort(key, axis=1, kind="stable")  # ties: lower drone index first
+        # ties: lower mean first (priority), then lower drone index (lexsort is stable)
+        order = np.lexsort((np.where(waiting, self.mean, np.inf), key), axis=1)
         rank = np.empty_like(order)
         np.put_along_axis(rank, order, np.arange(N)[None, :].repeat(B, axis=0), axis=1)
         granted = waiting & (rank < free[:, None])
