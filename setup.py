@@ -22,6 +22,8 @@ INSTALL_REQUIRES = [
     "pymavlink",
     "pyserial",  # pymavlink's serial links (mavlink_bridge connection:=/dev/ttyUSB0)
     "pyyaml",
+    "psutil>=5.9.1",  # memory_full_info() reads smaps_rollup (5.9.1; smaps before: ~5x slower): child stats
+    "ros-jazzy-domain-coordinator==0.12.0",  # ROS's domain id reservation (drone_energy.domain)
     "matplotlib",
     "tqdm",
     "gymnasium",

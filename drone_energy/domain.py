@@ -1,19 +1,28 @@
 """A ROS_DOMAIN_ID that no concurrent run on this machine uses.
 
-Each claimed id is held by an exclusive `flock` on /tmp/drone_energy_ros_domain_<id>.lock
-for as long as the returned handle stays open (the lock dies with the process,
-so a crashed run frees its id). The test session (test/conftest.py) and the
-swarm runner use the same files, so they never share a domain.
-No ROS import: this module is safe anywhere.
+The reservation is ROS's own `domain_coordinator` (ros-jazzy-domain-coordinator, what
+launch_testing uses): a domain id is held by a bound TCP port 32768 + id for as long as
+its context stays open, and the port dies with the process, so a crashed run frees its id.
+What is added here: the range (`$DRONE_ENERGY_DOMAIN_RANGE`, default 1-100, checked
+against ROS's 0..232), a seeded-by-pid shuffle so that concurrent runs do not all try the
+same ids first, and a handle the caller keeps open instead of a `with` block.
+
+Transition: the id is also locked with an exclusive `flock` on
+/tmp/drone_energy_ros_domain_<id>.lock, the reservation older checkouts of this package
+use, so that a run of either kind never shares a domain with the other; drop it once no
+such checkout runs on the machine. No ROS import: this module is safe anywhere.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import random
 import time
-from typing import IO
+from collections.abc import Callable
+
+from domain_coordinator import domain_id
 
 RANGE_ENV = "DRONE_ENERGY_DOMAIN_RANGE"
 DEFAULT_RANGE = "1-100"
@@ -34,20 +43,42 @@ def parse_range(text: str) -> tuple[int, int]:
     return lo, hi
 
 
-def claim_domain(range_text: str | None = None) -> tuple[int, IO[str]]:
+def _cycling(ids: list[int]) -> Callable[[], int]:
+    """A domain_coordinator selector: the ids in turn, round and round (it tries up to 100)."""
+    state = {"i": 0}
+
+    def select() -> int:
+        state["i"] += 1
+        return ids[(state["i"] - 1) % len(ids)]
+
+    return select
+
+
+def _legacy_lock(domain: int, stack: contextlib.ExitStack) -> bool:
+    handle = stack.enter_context(open(LOCK_PATTERN.format(domain), "w"))
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    return True
+
+
+def claim_domain(range_text: str | None = None) -> tuple[int, contextlib.ExitStack]:
     """Claim a free domain id in the range (default $DRONE_ENERGY_DOMAIN_RANGE or 1-100).
 
-    Returns the id and the open lock file; keep the handle open while the domain is in use.
+    Returns the id and the open reservation; keep it open while the domain is in use, `close()` frees it.
     """
     lo, hi = parse_range(range_text if range_text is not None else os.environ.get(RANGE_ENV, DEFAULT_RANGE))
-    ids = list(range(lo, hi + 1))
-    random.Random(os.getpid() ^ time.time_ns()).shuffle(ids)
-    for domain in ids:
-        handle = open(LOCK_PATTERN.format(domain), "w")  # noqa: SIM115 - held by the caller
+    candidates = list(range(lo, hi + 1))
+    random.Random(os.getpid() ^ time.time_ns()).shuffle(candidates)
+    while candidates:
+        stack = contextlib.ExitStack()
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in {lo}-{hi} (all locked by other runs)")
+            domain = stack.enter_context(domain_id(_cycling(candidates)))
+        except RuntimeError:  # every candidate's port is bound by another run
+            break
+        if _legacy_lock(domain, stack):
+            return domain, stack
+        stack.close()
+        candidates.remove(domain)
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {lo}-{hi} (all held by other runs)")

@@ -16,8 +16,9 @@ discovery server, plain test children).
   children mapped are noted while they run; after the stop, those that no live
   process still maps or holds open are removed (a SIGKILLed participant leaves
   them behind, and later runs then log "Failed init_port").
-* CPU seconds and RSS/PSS of each child are read from /proc for the scaling
-  study.
+* CPU seconds and RSS/PSS of each child are read through psutil for the
+  scaling study. The Fast DDS file scan reads /proc/<pid>/maps itself: psutil's
+  `memory_maps` parses the much longer smaps of every process on the machine.
 """
 
 from __future__ import annotations
@@ -40,10 +41,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+import psutil
+
 SHM_DIR = Path("/dev/shm")
 _SHM_RE = re.compile(r"^(?:sem\.)?(fastrtps_[0-9A-Za-z]+?)(?:_el|_mutex)?$")
 _PR_SET_PDEATHSIG = 1
-_CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 try:  # looked up once here: the preexec_fn below must not dlopen in a forked child of a threaded process
@@ -68,7 +70,7 @@ def _die_with_parent() -> None:
 
 @dataclass
 class ProcStats:
-    """What /proc says about one process: CPU seconds (user + system), RSS and PSS in MiB."""
+    """One process's CPU seconds (user + system), RSS and PSS in MiB."""
 
     cpu_seconds: float
     rss_mib: float
@@ -78,32 +80,23 @@ class ProcStats:
 def pid_alive(pid: int) -> bool:
     """True while `pid` runs; a zombie (exited, not yet reaped) counts as gone."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
         return False
-    except PermissionError:
+    except psutil.AccessDenied:
         return True
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split(") ", 1)[1][0] != "Z"
-    except (OSError, IndexError):
-        return False
 
 
 def proc_stats(pid: int) -> ProcStats | None:
-    """CPU and memory of a live process (None if it is gone)."""
+    """CPU and memory of a live process (None if it is gone), through psutil."""
     try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        fields_ = stat[stat.rindex(")") + 2:].split()
-        cpu = (int(fields_[11]) + int(fields_[12])) / _CLK_TCK  # utime, stime
-        rss = pss = 0.0
-        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
-            if line.startswith("Rss:"):
-                rss = int(line.split()[1]) / 1024
-            elif line.startswith("Pss:"):
-                pss = int(line.split()[1]) / 1024
-        return ProcStats(cpu, rss, pss)
-    except (OSError, ValueError, IndexError):
+        p = psutil.Process(pid)
+        with p.oneshot():
+            cpu = p.cpu_times()
+            mem = p.memory_full_info()  # PSS: Linux, from /proc/<pid>/smaps_rollup
+    except (psutil.NoSuchProcess, psutil.AccessDenied):
         return None
+    return ProcStats(cpu.user + cpu.system, mem.rss / 2**20, getattr(mem, "pss", 0.0) / 2**20)
 
 
 @dataclass
