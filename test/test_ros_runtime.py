@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import QoSProfile
-from ros_probe import RosProbe, exe
+from ros_probe import exe
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.evaluate import Plant, draw, simulate
 from drone_energy.onboard import Decision, DroneController, missions_with_late_steps
 from drone_energy.policies import TablePolicy, policy_from_spec
@@ -31,15 +31,6 @@ from msg_adapters.runtime import belief_msg, parse_belief
 
 NAN, INF = math.nan, math.inf
 SEC = 1_000_000_000
-
-
-@pytest.fixture
-def probe(wait_until):
-    p = RosProbe(wait_until)
-    try:
-        yield p
-    finally:
-        p.close()
 
 
 @pytest.fixture
