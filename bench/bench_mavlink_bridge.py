@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
 from mavlink_harness import Probe, bridge_args, free_port  # noqa: E402
 
 from drone_energy.supervisor import Supervisor  # noqa: E402
-from msg_adapters import mavlink as mav  # noqa: E402
+from msg_adapters.mavlink_wire import mavlink2  # noqa: E402
 from sim.autopilot_emulator import Emulator, EmulatorConfig  # noqa: E402
 
 
@@ -64,18 +64,18 @@ def main() -> int:
         wait(lambda: probe.diag().get("link_state") == "UP" and probe.cmd.get_subscription_count() > 0, 30)
         for i in range(args.cycles):
             emu.set_level(30.0)
-            n = len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+            n = len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
             t0 = time.monotonic()
             probe.send(40.0)
-            wait(lambda n=n: len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) > n, 10)
-            rtl_at = emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)[-1][0]
-            wait(lambda i=i: len(emu.commands_of(mav.CMD_NAV_TAKEOFF)) > i, 20)
+            wait(lambda n=n: len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)) > n, 10)
+            rtl_at = emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)[-1][0]
+            wait(lambda i=i: len(emu.commands_of(mavlink2.MAV_CMD_NAV_TAKEOFF)) > i, 20)
             wait(lambda: probe.states and probe.states[-1] == "IDLE", 10)
             landed = [t for t, text in emu.events if text == "landed and disarmed"][-1] + emu.t0
-            reset_at = emu.commands_of(mav.CMD_BATTERY_RESET)[-1][0]
+            reset_at = emu.commands_of(mavlink2.MAV_CMD_BATTERY_RESET)[-1][0]
             to_rtl.append(rtl_at - t0)
             to_reset.append(reset_at - landed)
-            whole.append(emu.commands_of(mav.CMD_NAV_TAKEOFF)[-1][0] - rtl_at)
+            whole.append(emu.commands_of(mavlink2.MAV_CMD_NAV_TAKEOFF)[-1][0] - rtl_at)
     finally:
         sup.stop_all()  # SIGINT, then SIGKILL of its group after the grace period
         logs.cleanup()

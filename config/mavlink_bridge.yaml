@@ -3,7 +3,7 @@
 /**:
   ros__parameters:
     # pymavlink connection: tcp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, or a serial device
-    connection: tcp:127.0.0.1:5760
+    connection: 'tcp:127.0.0.1:5760'
     # serial baud rate (serial devices only)
     baud: 115200
     # our MAVLink system id (an onboard computer shares the autopilot's)
@@ -12,13 +12,17 @@
     source_component: 191
     # the autopilot's system id; 0: the first autopilot HEARTBEAT heard
     target_system: 0
+    # mode map of the autopilot: arducopter, arduplane or px4 (pymavlink's maps); every configured mode is checked against it at start
+    vehicle: arducopter
+    # the autopilot is a simulator (SITL, the emulator): charge_method reset is meant for it
+    simulator: false
     # s between our HEARTBEATs
     heartbeat_period: 1.0
     # s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, UDP keeps listening)
     link_timeout: 3.0
     # s between attempts to open the connection
     reconnect_period: 1.0
-    # Hz requested for BATTERY_STATUS and SYS_STATUS (SET_MESSAGE_INTERVAL)
+    # Hz requested for BATTERY_STATUS, SYS_STATUS, GLOBAL_POSITION_INT, MISSION_CURRENT and HOME_POSITION (SET_MESSAGE_INTERVAL)
     telemetry_rate: 2.0
     # s without battery telemetry on an up link before the streams are requested again
     telemetry_timeout: 5.0
@@ -36,33 +40,55 @@
     signing_key_file: ''
     # MAVLink 2 signing link id
     signing_link_id: 1
+    # % points: a smaller recharge_cmd (or less room to full) is ignored and counted
+    min_charge: 1.0
+    # s after a completed cycle during which recharge_cmd is ignored and counted
+    cooldown: 60.0
     # how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE return_mode)
     return_method: rtl
-    # mode for return_method=mode (ArduCopter name, or PX4 AUTO.RTL / AUTO.LAND)
+    # mode for return_method=mode (a name of the vehicle's map, e.g. SMART_RTL; PX4 RTL)
     return_mode: RTL
-    # battery_reset (MAV_CMD_BATTERY_RESET, SITL) or wait (a real pad: wait for the reading)
-    charge_method: battery_reset
+    # m: charging happens only this close to home (home_is_site) or to a charging pad
+    site_radius: 15.0
+    # the autopilot's home (HOME_POSITION) is a charging site
+    home_is_site: true
+    # more charging sites, 'lat,lon;lat,lon' in degrees; empty: none
+    charging_pads: ''
+    # s to wait in HELD for charge_site_decision before the cycle fails
+    decision_timeout: 600.0
+    # external (charge_confirm from a pad or an operator), wait (the autopilot's gauge rises; an ArduPilot analog monitor only after a battery swap, i.e. a reboot), or reset (MAV_CMD_BATTERY_RESET: simulators only)
+    charge_method: external
     # BATTERY_RESET param1: bit i resets battery i
     battery_mask: 1
     # % points below the target that count as charged
     charge_tolerance: 2.0
-    # after charging: none, or takeoff (resume_mode, arm, NAV_TAKEOFF)
+    # after charging: none, or takeoff (ready to arm, resume_mode, arm, NAV_TAKEOFF, mission item)
     resume: none
-    # mode set before arming to resume
+    # mode set before arming to resume (PX4: LOITER)
     resume_mode: GUIDED
     # m, NAV_TAKEOFF param7
     takeoff_altitude: 10.0
-    # mode set after takeoff (e.g. AUTO to go on with a mission); empty: none
+    # mode set after takeoff (e.g. AUTO to go on with the mission); empty: none
     after_takeoff_mode: ''
+    # the mode that flies the mission; empty: AUTO (ArduPilot) or MISSION (PX4)
+    mission_mode: ''
+    # before after_takeoff_mode = mission_mode, set the mission item the cycle interrupted (MAV_CMD_DO_SET_MISSION_CURRENT)
+    resume_mission: true
+    # s to wait for the autopilot's pre-arm checks (SYS_STATUS) before arming
+    ready_timeout: 120.0
+    # ARM rounds after FAILED / TEMPORARILY_REJECTED, with a doubling backoff from retry_delay
+    arm_attempts: 5
+    # s, the longest ARM backoff
+    backoff_max: 30.0
     # s to wait for a COMMAND_ACK before re-sending
     ack_timeout: 1.5
     # sends of one command in all before the cycle fails
     max_attempts: 3
-    # s before re-sending a TEMPORARILY_REJECTED command
+    # s before re-sending a TEMPORARILY_REJECTED command; the first ARM backoff
     retry_delay: 1.0
-    # s from the return ACK until HEARTBEAT shows disarmed
+    # s from the return ACK until landed and disarmed
     land_timeout: 300.0
-    # s to wait for a charged reading
+    # s to wait for the charge (a reading or a confirmation)
     charge_timeout: 3600.0
     # s between link polls
     poll_period: 0.02

@@ -1,4 +1,4 @@
-"""MAVLink telemetry and commands as plain numbers: no ROS, no I/O.
+"""MAVLink battery telemetry as plain numbers (BatteryReading): no ROS, no I/O.
 
 The functions take any object with the MAVLink field names as attributes (a
 pymavlink message, for instance) and never raise on a value from the link:
@@ -25,108 +25,32 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from msg_adapters.mavlink_wire import mavlink2
+
 NAN = float("nan")
 UINT16_MAX = 65535
 INT16_MAX = 32767
 
-# MAV_BATTERY_CHARGE_STATE
-CHARGE_STATE_UNDEFINED = 0
-CHARGE_STATE_OK = 1
-CHARGE_STATE_LOW = 2
-CHARGE_STATE_CRITICAL = 3
-CHARGE_STATE_EMERGENCY = 4
-CHARGE_STATE_FAILED = 5
-CHARGE_STATE_UNHEALTHY = 6
-CHARGE_STATE_CHARGING = 7
-
-# MAV_BATTERY_TYPE -> sensor_msgs/BatteryState POWER_SUPPLY_TECHNOLOGY_*
-_TECHNOLOGY = {0: 0, 1: 3, 2: 4, 3: 2, 4: 1}  # unknown, LIPO, LIFE, LION, NIMH
+# MAV_BATTERY_TYPE -> sensor_msgs/BatteryState POWER_SUPPLY_TECHNOLOGY_* (unknown, LIPO, LIFE, LION, NIMH)
+_TECHNOLOGY = {
+    mavlink2.MAV_BATTERY_TYPE_UNKNOWN: 0,
+    mavlink2.MAV_BATTERY_TYPE_LIPO: 3,
+    mavlink2.MAV_BATTERY_TYPE_LIFE: 4,
+    mavlink2.MAV_BATTERY_TYPE_LION: 2,
+    mavlink2.MAV_BATTERY_TYPE_NIMH: 1,
+}
 
 # BatteryState constants, repeated here so that this module needs no ROS.
 STATUS_UNKNOWN, STATUS_CHARGING, STATUS_DISCHARGING, STATUS_NOT_CHARGING, STATUS_FULL = 0, 1, 2, 3, 4
 HEALTH_UNKNOWN, HEALTH_GOOD, HEALTH_DEAD, HEALTH_UNSPEC_FAILURE = 0, 1, 3, 5
 
-# HEARTBEAT
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_TYPE_GCS = 6
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_INVALID = 8
-MAV_AUTOPILOT_PX4 = 12
 
-# COMMAND_ACK results (MAV_RESULT)
-RESULT_ACCEPTED = 0
-RESULT_TEMPORARILY_REJECTED = 1
-RESULT_DENIED = 2
-RESULT_UNSUPPORTED = 3
-RESULT_FAILED = 4
-RESULT_IN_PROGRESS = 5
-RESULT_CANCELLED = 6
-RESULT_NAMES = {
-    0: "ACCEPTED",
-    1: "TEMPORARILY_REJECTED",
-    2: "DENIED",
-    3: "UNSUPPORTED",
-    4: "FAILED",
-    5: "IN_PROGRESS",
-    6: "CANCELLED",
-}
-
-# Commands the bridge and the emulator use (MAV_CMD)
-CMD_NAV_RETURN_TO_LAUNCH = 20
-CMD_NAV_LAND = 21
-CMD_NAV_TAKEOFF = 22
-CMD_DO_SET_MODE = 176
-CMD_COMPONENT_ARM_DISARM = 400
-CMD_SET_MESSAGE_INTERVAL = 511
-CMD_BATTERY_RESET = 42651  # ardupilotmega dialect: param1 battery mask, param2 percent
-COMMAND_NAMES = {
-    20: "NAV_RETURN_TO_LAUNCH",
-    21: "NAV_LAND",
-    22: "NAV_TAKEOFF",
-    176: "DO_SET_MODE",
-    400: "COMPONENT_ARM_DISARM",
-    511: "SET_MESSAGE_INTERVAL",
-    42651: "BATTERY_RESET",
-}
-
-MSG_ID_SYS_STATUS = 1
-MSG_ID_BATTERY_STATUS = 147
-
-# ArduCopter custom modes (ArduCopter/mode.h); pymavlink's mode_mapping_acm holds the same.
-ARDUCOPTER_MODES = {
-    "STABILIZE": 0,
-    "ACRO": 1,
-    "ALT_HOLD": 2,
-    "AUTO": 3,
-    "GUIDED": 4,
-    "LOITER": 5,
-    "RTL": 6,
-    "CIRCLE": 7,
-    "LAND": 9,
-    "BRAKE": 17,
-}
-# PX4 (main mode, sub mode) of px4_custom_mode.h; HEARTBEAT custom_mode = main << 16 | sub << 24.
-PX4_MODES = {
-    "MANUAL": (1, 0),
-    "ALTCTL": (2, 0),
-    "POSCTL": (3, 0),
-    "AUTO.MISSION": (4, 4),
-    "AUTO.LOITER": (4, 3),
-    "AUTO.RTL": (4, 5),
-    "AUTO.LAND": (4, 6),
-    "AUTO.TAKEOFF": (4, 2),
-    "OFFBOARD": (6, 0),
-}
-
-
-def command_name(command: int) -> str:
-    return COMMAND_NAMES.get(command, str(command))
-
-
-def result_name(result: int) -> str:
-    return RESULT_NAMES.get(result, f"RESULT_{result}")
+def enum_name(enum: str, value: object) -> str:
+    """A dialect enum value's name without the enum's prefix ("CRITICAL"), or "" if unknown."""
+    entry = mavlink2.enums[enum].get(value) if isinstance(value, int) else None
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return ""
+    return entry.name.removeprefix(enum + "_")
 
 
 @dataclass(frozen=True)
@@ -145,6 +69,7 @@ class BatteryReading:
     cell_voltage: tuple[float, ...] = field(default_factory=tuple)
     status: int = STATUS_UNKNOWN
     health: int = HEALTH_UNKNOWN
+    charge_state: str = ""  # MAV_BATTERY_CHARGE_STATE name (BATTERY_STATUS only; "" from SYS_STATUS)
     technology: int = 0
     battery_id: int = 0
     source: str = ""  # "BATTERY_STATUS" or "SYS_STATUS"
@@ -160,7 +85,7 @@ class BatteryReading:
         return self.percentage * 100.0
 
 
-def _int(value: Any) -> int | None:
+def as_int(value: Any) -> int | None:
     """An integer field, or None when it is missing or not an integer at all."""
     if isinstance(value, bool):
         return int(value)
@@ -173,7 +98,7 @@ def _int(value: Any) -> int | None:
 
 def _scaled(value: Any, scale: float, unknown: tuple[int, ...], lo: float, hi: float) -> float:
     """value * scale, NaN for a marker of unknown or a value outside [lo, hi] (raw units)."""
-    v = _int(value)
+    v = as_int(value)
     if v is None or v in unknown or not lo <= v <= hi:
         return NAN
     return v * scale
@@ -200,7 +125,7 @@ def _cells(voltages: Any, voltages_ext: Any) -> tuple[float | None, tuple[float,
     value we cannot tell a 1S pack from a pack total, so one value counts as
     the total and no cell voltages are reported.
     """
-    raw = [_int(v) for v in _as_list(voltages)] + [_ext(v) for v in _as_list(voltages_ext)]
+    raw = [as_int(v) for v in _as_list(voltages)] + [_ext(v) for v in _as_list(voltages_ext)]
     cells = [v for v in raw if v is not None and 0 <= v < UINT16_MAX]
     if not cells:
         return None, ()
@@ -213,7 +138,7 @@ def _cells(voltages: Any, voltages_ext: Any) -> tuple[float | None, tuple[float,
 
 
 def _ext(value: Any) -> int | None:
-    v = _int(value)
+    v = as_int(value)
     return None if v is None or v == 0 else v
 
 
@@ -226,20 +151,21 @@ def _as_list(value: Any) -> list[Any]:
         return []
 
 
-def _status(charge_state: int | None, current: float) -> int:
-    if charge_state == CHARGE_STATE_CHARGING:
+def _status(charge_state: str, current: float) -> int:
+    if charge_state == "CHARGING":
         return STATUS_CHARGING
     if math.isfinite(current):
         return STATUS_DISCHARGING if current < 0 else STATUS_NOT_CHARGING
     return STATUS_UNKNOWN
 
 
-def _health(charge_state: int | None) -> int:
-    if charge_state in (CHARGE_STATE_OK, CHARGE_STATE_LOW, CHARGE_STATE_CRITICAL, CHARGE_STATE_CHARGING):
+def _health(charge_state: str) -> int:
+    """BatteryState health from the autopilot's charge state: its critical failsafe reads DEAD."""
+    if charge_state in ("OK", "LOW", "CHARGING"):
         return HEALTH_GOOD
-    if charge_state == CHARGE_STATE_EMERGENCY:
+    if charge_state in ("CRITICAL", "EMERGENCY"):
         return HEALTH_DEAD
-    if charge_state in (CHARGE_STATE_FAILED, CHARGE_STATE_UNHEALTHY):
+    if charge_state in ("FAILED", "UNHEALTHY"):
         return HEALTH_UNSPEC_FAILURE
     return HEALTH_UNKNOWN
 
@@ -262,9 +188,9 @@ def from_battery_status(msg: Any, capacity_ah: float = NAN) -> BatteryReading:
     consumed = _scaled(getattr(msg, "current_consumed", None), 0.001, (-1,), 0, 2**31 - 1)
     capacity = float(capacity_ah) if _finite_positive(capacity_ah) else NAN
     charge = max(0.0, capacity - consumed) if math.isfinite(capacity) and math.isfinite(consumed) else NAN
-    charge_state = _int(getattr(msg, "charge_state", None))
-    battery_type = _int(getattr(msg, "type", None))
-    battery_id = _int(getattr(msg, "id", None))
+    charge_state = enum_name("MAV_BATTERY_CHARGE_STATE", as_int(getattr(msg, "charge_state", None))) or "UNDEFINED"
+    battery_type = as_int(getattr(msg, "type", None))
+    battery_id = as_int(getattr(msg, "id", None))
     return BatteryReading(
         voltage=voltage,
         current=current,
@@ -278,6 +204,7 @@ def from_battery_status(msg: Any, capacity_ah: float = NAN) -> BatteryReading:
         cell_voltage=cells,
         status=_status(charge_state, current),
         health=_health(charge_state),
+        charge_state=charge_state,
         technology=_TECHNOLOGY.get(battery_type, 0) if battery_type is not None else 0,
         battery_id=battery_id if battery_id is not None and 0 <= battery_id < 256 else 0,
         source="BATTERY_STATUS",
@@ -286,7 +213,7 @@ def from_battery_status(msg: Any, capacity_ah: float = NAN) -> BatteryReading:
 
 def from_sys_status(msg: Any) -> BatteryReading:
     """SYS_STATUS's battery fields as a reading."""
-    raw_v = _int(getattr(msg, "voltage_battery", None))
+    raw_v = as_int(getattr(msg, "voltage_battery", None))
     voltage = _scaled(raw_v, 0.001, (UINT16_MAX,), 0, UINT16_MAX - 1)
     percentage = _remaining(getattr(msg, "battery_remaining", None))
     voltage, percentage = _booting(voltage, raw_v == 0, percentage)
@@ -295,7 +222,7 @@ def from_sys_status(msg: Any) -> BatteryReading:
         voltage=voltage,
         current=current,
         percentage=percentage,
-        status=_status(None, current),
+        status=_status("", current),
         source="SYS_STATUS",
     )
 
@@ -317,67 +244,3 @@ def merge(primary: BatteryReading | None, fallback: BatteryReading | None) -> Ba
 
 def _finite_positive(value: Any) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
-
-
-@dataclass(frozen=True)
-class Heartbeat:
-    """What the bridge needs from an autopilot's HEARTBEAT."""
-
-    armed: bool
-    custom_mode: int
-    base_mode: int
-    system_status: int
-    autopilot: int
-    vehicle_type: int
-
-
-def from_heartbeat(msg: Any) -> Heartbeat | None:
-    """An autopilot's HEARTBEAT, or None for a GCS, an onboard computer or a garbled one."""
-    vehicle_type = _int(getattr(msg, "type", None))
-    autopilot = _int(getattr(msg, "autopilot", None))
-    base_mode = _int(getattr(msg, "base_mode", None))
-    custom_mode = _int(getattr(msg, "custom_mode", None))
-    status = _int(getattr(msg, "system_status", None))
-    if None in (vehicle_type, autopilot, base_mode, custom_mode, status):
-        return None
-    if autopilot == MAV_AUTOPILOT_INVALID or vehicle_type in (MAV_TYPE_GCS, MAV_TYPE_ONBOARD_CONTROLLER):
-        return None
-    return Heartbeat(
-        armed=bool(base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
-        custom_mode=custom_mode,
-        base_mode=base_mode,
-        system_status=status,
-        autopilot=autopilot,
-        vehicle_type=vehicle_type,
-    )
-
-
-def mode_params(autopilot: int, name: str) -> tuple[float, float, float]:
-    """(param1, param2, param3) of MAV_CMD_DO_SET_MODE for a named mode of this autopilot.
-
-    ArduPilot: param2 is the custom mode number (ArduCopter names). PX4:
-    param2 main mode, param3 sub mode. A number is also accepted as a name
-    (an ArduPilot custom mode). Raises ValueError for an unknown name.
-    """
-    key = name.strip().upper()
-    if autopilot == MAV_AUTOPILOT_PX4:
-        if key not in PX4_MODES:
-            raise ValueError(f"unknown PX4 mode {name!r} (known: {', '.join(PX4_MODES)})")
-        main, sub = PX4_MODES[key]
-        return float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub)
-    if key.isdigit():
-        return float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(int(key)), 0.0
-    if key not in ARDUCOPTER_MODES:
-        raise ValueError(f"unknown ArduCopter mode {name!r} (known: {', '.join(ARDUCOPTER_MODES)})")
-    return float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(ARDUCOPTER_MODES[key]), 0.0
-
-
-def mode_matches(autopilot: int, custom_mode: int, name: str) -> bool:
-    """Whether a HEARTBEAT's custom_mode is the named mode."""
-    try:
-        _, main, sub = mode_params(autopilot, name)
-    except ValueError:
-        return False
-    if autopilot == MAV_AUTOPILOT_PX4:
-        return (custom_mode >> 16) & 0xFF == int(main) and (custom_mode >> 24) & 0xFF == int(sub)
-    return custom_mode == int(main)

@@ -3,7 +3,8 @@
 It speaks real MAVLink 2 (pymavlink, ardupilotmega dialect) over UDP and TCP
 and behaves like an ArduCopter seen from a companion computer:
 
-* HEARTBEAT (1 Hz) with the armed flag and the ArduCopter custom mode;
+* HEARTBEAT (1 Hz) with the armed flag, the ArduCopter custom mode and
+  system_status (CRITICAL while a battery failsafe is latched);
 * SYS_STATUS and BATTERY_STATUS only once asked with SET_MESSAGE_INTERVAL
   (as ArduPilot SITL), from the core's battery dynamics
   (drone_energy.model.next_level: one model step of consumption
@@ -11,19 +12,22 @@ and behaves like an ArduCopter seen from a companion computer:
   with gauge noise N(0, sd_observation) per message, cell voltages on
   msg_adapters.battery.OcvCurve; the first `boot_unknown`
   battery messages are those of a booting autopilot (0 V, -1 %);
+* GLOBAL_POSITION_INT (with time_boot_ms), HOME_POSITION, MISSION_CURRENT
+  once asked, STATUSTEXT;
 * COMMAND_LONG with COMMAND_ACK: NAV_RETURN_TO_LAUNCH, NAV_LAND,
-  NAV_TAKEOFF, DO_SET_MODE, COMPONENT_ARM_DISARM, SET_MESSAGE_INTERVAL,
-  BATTERY_RESET (42651: param1 mask, param2 percent); SET_MODE (no ACK);
-  returning, landing and taking off take configurable durations, and a
-  landing ends disarmed; optionally a charging pad (`pad_rate`) raises the
-  level while landed and disarmed;
+  NAV_TAKEOFF, DO_SET_MODE, COMPONENT_ARM_DISARM, DO_SET_MISSION_CURRENT,
+  SET_MESSAGE_INTERVAL, BATTERY_RESET (param1 mask, param2 percent);
+  SET_MODE (no ACK); the vehicle's behaviour (missions, battery failsafe,
+  pre-arm delay, analog monitor, reboot, charging pad) is sim/emulated_copter.py;
 * fault injection: drop the link for N s, garbage bytes, malformed packets,
   NACK a command, delay or swallow an ACK; deny commands for good;
 * optional MAVLink 2 signing: everything sent is signed, unsigned or wrongly
   signed messages are ignored and counted.
 
-Run it with `autopilot_emulator --tcp 5760 --udp 14550` (see --help), or in
-a test as `Emulator(EmulatorConfig(...)).start()`.
+Messages are built with pymavlink's `*_encode` (keywords) and sent with
+`mav.send`, which numbers and signs them per link. Run it with
+`autopilot_emulator --tcp 5760 --udp 14550` (see --help), or in a test as
+`Emulator(EmulatorConfig(...)).start()`.
 """
 
 from __future__ import annotations
@@ -42,16 +46,10 @@ from typing import Any
 
 import numpy as np
 
-from drone_energy.model import FULL, ModelParams, load_params, next_level
-from msg_adapters import mavlink as mav
-from msg_adapters.battery import OcvCurve
+from drone_energy.model import FULL, ModelParams, load_params
+from msg_adapters.mavlink_vehicle import command_name, reply_name
 from msg_adapters.mavlink_wire import load_signing_key, mavlink2, setup_signing, signing_counts
-
-MODES = mav.ARDUCOPTER_MODES
-MODE_NAMES = {v: k for k, v in MODES.items()}
-MAV_TYPE_QUADROTOR = 2
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
-ARM_FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces a disarm in flight
+from sim.emulated_copter import MODE, Copter
 
 
 @dataclass
@@ -77,6 +75,16 @@ class EmulatorConfig:
     land_duration: float = 2.0  # s from the landing start to touchdown (then disarmed)
     takeoff_duration: float = 2.0  # s from the takeoff to cruising
     pad_rate: float = 0.0  # % per s gained while landed and disarmed (a charging pad); 0: none
+    home: tuple[float, float] = (-35.363262, 149.165237)  # deg (ArduPilot SITL's default home)
+    away_m: float = 120.0  # m east of home while flying the mission
+    mission_items: int = 0  # items after home (seq 1..n); 0: no mission
+    item_duration: float = 2.0  # s per mission item in AUTO
+    arm_delay: float = 0.0  # s after boot before the pre-arm checks pass (SITL at speed 1: 24-43 s)
+    low_mah: float = 0.0  # BATT_LOW_MAH: remaining mAh of the low failsafe; 0: off
+    crt_mah: float = 0.0  # BATT_CRT_MAH: remaining mAh of the critical failsafe; 0: off
+    low_action: str = "RTL"  # BATT_FS_LOW_ACT as a mode name; "": warn only
+    crt_action: str = "LAND"  # BATT_FS_CRT_ACT as a mode name; "": warn only
+    monitor: str = "smart"  # smart (the gauge follows the pack) | analog (BATT_MONITOR 3/4: mAh since boot)
     deny: dict[int, int] = field(default_factory=dict)  # command -> MAV_RESULT, for good
     signing_key: bytes | None = None
 
@@ -98,31 +106,20 @@ class _Transport:
 
 class Emulator:
     def __init__(self, config: EmulatorConfig) -> None:
+        if config.monitor not in ("smart", "analog"):
+            raise ValueError(f"monitor must be smart or analog, got {config.monitor!r}")
+        for action in (config.low_action, config.crt_action):
+            if action and action not in MODE:
+                raise ValueError(f"unknown failsafe action {action!r} (an ArduCopter mode name)")
         self.cfg = config
-        p = config.params
-        self.rng = np.random.default_rng(config.seed)
-        self.noise = np.random.default_rng([config.seed, 1])
         self.faults = np.random.default_rng([config.seed, 2])
-        level = config.initial_level
-        if level is None:
-            level = float(np.clip(self.rng.normal(p.initial_mean, p.initial_sd), 0.0, FULL))
         self.lock = threading.RLock()
-        self.ocv = OcvCurve(cells=config.cells)
-        self.level = float(level)
-        self.armed = config.start_flying
-        self.airborne = config.start_flying
-        self.mode = MODES["AUTO"] if config.start_flying else MODES["STABILIZE"]
-        self.phase = "flying" if config.start_flying else "landed"  # flying|returning|landing|landed|taking_off
-        self.phase_end = math.inf
-        self.battery_messages = 0
-        self.intervals: dict[int, float] = {}  # message id -> s
-        if config.stream_rate > 0:
-            self.intervals = {mav.MSG_ID_BATTERY_STATUS: 1 / config.stream_rate, mav.MSG_ID_SYS_STATUS: 1 / config.stream_rate}
-        self.next_send: dict[int, float] = {}
-        self.next_step = math.inf
-        self.next_heartbeat = 0.0
-        self.steps = 0
-        self.last_advance = time.monotonic()
+        self.tcp = _Transport("tcp", config)
+        self.udp = _Transport("udp", config)
+        self.events: list[tuple[float, str]] = []
+        self.t0 = time.monotonic()
+        encoder = mavlink2.MAVLink(None, srcSystem=config.system_id, srcComponent=config.component_id)  # builds, never sends
+        self.vehicle = Copter(config, encoder, self._send, self._event)
         # fault injection
         self.drop_until = -math.inf
         self.nacks: dict[int, list[int]] = {}  # command -> results to answer next (one each)
@@ -131,21 +128,16 @@ class Emulator:
         self.pending_acks: list[tuple[float, Any]] = []  # (due, message)
         # records for tests
         self.commands: list[tuple[float, int, int]] = []  # (time, command, result)
-        self.battery_resets: list[tuple[float, float]] = []  # (time, percent)
-        self.events: list[tuple[float, str]] = []
         self.counters = {"bad_data": 0, "errors": 0, "set_mode": 0, "received": 0}
         self._sig_base = [0, 0]
         # sockets
         self.sel = selectors.DefaultSelector()
         self.tcp_listen: socket.socket | None = None
         self.tcp_client: socket.socket | None = None
-        self.tcp = _Transport("tcp", config)
         self.udp_sock: socket.socket | None = None
         self.udp_peer: tuple[str, int] | None = config.udp_out
-        self.udp = _Transport("udp", config)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.t0 = time.monotonic()
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -159,8 +151,6 @@ class Emulator:
             s.setblocking(False)
             self.udp_sock = s
             self.sel.register(s, selectors.EVENT_READ, "udp")
-        if self.airborne:
-            self.next_step = time.monotonic() + c.step_period
 
     def _listen_tcp(self) -> None:
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -206,8 +196,8 @@ class Emulator:
             self._readable(key.data, key.fileobj)
         with self.lock:
             now = time.monotonic()
-            self._advance(now)
-            self._telemetry(now)
+            self.vehicle.advance(now)
+            self.vehicle.telemetry(now)
             self._flush_acks(now)
             self._flush()
 
@@ -233,21 +223,23 @@ class Emulator:
         """Framed packets that are wrong: bad CRC, truncated, unknown id, absurd battery fields."""
         with self.lock:
             for t in self._transports():
-                good = self._battery_status_msg().pack(t.mav)
+                good = self.vehicle.battery_status().pack(t.mav)
                 bad_crc = bytearray(good)
                 bad_crc[-1] ^= 0xFF
                 t.out.append(bytes(bad_crc))
                 t.out.append(good[: len(good) // 2])
                 t.out.append(bytes([0xFD, 4, 0, 0, 7, self.cfg.system_id, 1, 0xAB, 0xCD, 0xEF, 1, 2, 3, 4, 0, 0]))
-                absurd = mavlink2.MAVLink_battery_status_message(
-                    0, 0, 99, -32768, [0] * 10, -32768, -5, -7, -100, -1, 250, [0, 0, 0, 0], 99, 0xFFFFFFFF
-                )
+                absurd = t.mav.battery_status_encode(
+                    id=0, battery_function=0, type=99, temperature=-32768, voltages=[0] * 10, current_battery=-32768,
+                    current_consumed=-5, energy_consumed=-7, battery_remaining=-100, time_remaining=-1, charge_state=250,
+                    voltages_ext=[0, 0, 0, 0], mode=99, fault_bitmask=0xFFFFFFFF)
                 t.out.append(absurd.pack(t.mav))
-                hb = mavlink2.MAVLink_heartbeat_message(250, 250, 255, 0xFFFFFFFF, 250, 3)
+                hb = t.mav.heartbeat_encode(type=250, autopilot=250, base_mode=255, custom_mode=0xFFFFFFFF,
+                                            system_status=250, mavlink_version=3)
                 t.out.append(hb.pack(t.mav))
             self._event("sent malformed packets")
 
-    def nack_next(self, command: int, result: int = mav.RESULT_DENIED, count: int = 1) -> None:
+    def nack_next(self, command: int, result: int = mavlink2.MAV_RESULT_DENIED, count: int = 1) -> None:
         with self.lock:
             self.nacks.setdefault(command, []).extend([result] * count)
 
@@ -260,22 +252,40 @@ class Emulator:
             self.ack_delays.setdefault(command, []).extend([seconds] * count)
 
     def set_level(self, percent: float) -> None:
+        """The pack's true level; an analog monitor's gauge follows (as after a BATTERY_RESET)."""
         with self.lock:
-            self.level = float(np.clip(percent, 0.0, FULL))
+            v = self.vehicle
+            v.level = float(np.clip(percent, 0.0, FULL))
+            v.consumed_mah = (FULL - v.level) / FULL * self.cfg.capacity_mah
+
+    def reboot(self, level: float | None = None) -> None:
+        """A new boot of the autopilot (as SITL's, the TCP client is dropped); `level`: a swapped pack's %."""
+        with self.lock:
+            self.vehicle.reboot(level)
+            self._close_tcp_client()
+            self.pending_acks.clear()
 
     # ------------------------------------------------------------------ state for tests
 
     def snapshot(self) -> dict[str, Any]:
         with self.lock:
             bad, unsigned = self.signing_rejects()
+            v = self.vehicle
             return {
-                "level": self.level,
-                "armed": self.armed,
-                "airborne": self.airborne,
-                "mode": MODE_NAMES.get(self.mode, str(self.mode)),
-                "phase": self.phase,
-                "steps": self.steps,
-                "battery_resets": list(self.battery_resets),
+                "level": v.level,
+                "gauge": v.gauge,
+                "armed": v.armed,
+                "airborne": v.airborne,
+                "mode": v.mode_name,
+                "phase": v.phase,
+                "steps": v.steps,
+                "position": v.position,
+                "at_home": v.position == v.home,
+                "mission_seq": v.mission_seq,
+                "mission_sets": list(v.mission_sets),
+                "failsafe": v.failsafe,
+                "boots": v.boots,
+                "battery_resets": list(v.battery_resets),
                 "commands": list(self.commands),
                 "bad_signature": bad,
                 "unsigned_rejected": unsigned,
@@ -366,8 +376,7 @@ class Emulator:
         if self._dropped():
             return
         for t in self._transports():
-            t.out.append(msg.pack(t.mav))
-            t.mav.seq = (t.mav.seq + 1) % 256
+            t.mav.send(msg)  # packs with this link's sequence number and signing, writes to t.out
 
     def _raw(self, data: bytes) -> None:
         for t in self._transports():
@@ -423,7 +432,7 @@ class Emulator:
         elif kind == "SET_MODE":
             if msg.target_system in (0, self.cfg.system_id):
                 self.counters["set_mode"] += 1
-                self._set_mode(int(msg.custom_mode))
+                self.vehicle.set_mode(int(msg.custom_mode), time.monotonic())
 
     def _command(self, msg: Any) -> None:
         now = time.monotonic()
@@ -433,154 +442,17 @@ class Emulator:
         elif cmd in self.cfg.deny:
             result = self.cfg.deny[cmd]
         else:
-            result = self._execute(cmd, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7])
+            params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+            result = self.vehicle.execute(cmd, params, now)
         self.commands.append((now, cmd, result))
-        self._event(f"{mav.command_name(cmd)} -> {mav.result_name(result)}")
+        self._event(f"{command_name(cmd)} -> {reply_name(result)}")
         if self.swallow.get(cmd, 0) > 0:
             self.swallow[cmd] -= 1
             return
-        ack = mavlink2.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        ack = self.vehicle.mav.command_ack_encode(command=cmd, result=result, progress=0, result_param2=0,
+                                              target_system=msg.get_srcSystem(), target_component=msg.get_srcComponent())
         delay = self.ack_delays[cmd].pop(0) if self.ack_delays.get(cmd) else 0.0
         self.pending_acks.append((now + delay, ack))
-
-    def _execute(self, cmd: int, p: list[float]) -> int:
-        if cmd == mav.CMD_NAV_RETURN_TO_LAUNCH:
-            self._set_mode(MODES["RTL"])
-            return mav.RESULT_ACCEPTED
-        if cmd == mav.CMD_NAV_LAND:
-            self._set_mode(MODES["LAND"])
-            return mav.RESULT_ACCEPTED
-        if cmd == mav.CMD_DO_SET_MODE:
-            if not math.isfinite(p[1]) or int(p[1]) not in MODE_NAMES:
-                return mav.RESULT_FAILED  # as ArduPilot for an unknown mode
-            self._set_mode(int(p[1]))
-            return mav.RESULT_ACCEPTED
-        if cmd == mav.CMD_COMPONENT_ARM_DISARM:
-            if p[0] == 1.0:
-                self.armed = True
-                return mav.RESULT_ACCEPTED
-            if self.airborne and p[1] != ARM_FORCE_MAGIC:
-                return mav.RESULT_FAILED
-            self._disarm("disarmed by command")
-            return mav.RESULT_ACCEPTED
-        if cmd == mav.CMD_NAV_TAKEOFF:
-            if not self.armed or self.airborne or self.mode != MODES["GUIDED"]:
-                return mav.RESULT_FAILED
-            self.airborne = True
-            self.phase, self.phase_end = "taking_off", time.monotonic() + self.cfg.takeoff_duration
-            self.next_step = time.monotonic() + self.cfg.step_period
-            self._event("taking off")
-            return mav.RESULT_ACCEPTED
-        if cmd == mav.CMD_BATTERY_RESET:
-            if not math.isfinite(p[1]) or not 0 <= p[1] <= 100:
-                return mav.RESULT_DENIED
-            self.level = float(p[1])
-            self.battery_resets.append((time.monotonic(), float(p[1])))
-            return mav.RESULT_ACCEPTED
-        if cmd == mav.CMD_SET_MESSAGE_INTERVAL:
-            if not math.isfinite(p[0]) or not math.isfinite(p[1]):
-                return mav.RESULT_DENIED
-            msg_id, interval = int(p[0]), p[1]
-            if msg_id not in (mav.MSG_ID_BATTERY_STATUS, mav.MSG_ID_SYS_STATUS):
-                return mav.RESULT_UNSUPPORTED
-            if interval < 0:
-                self.intervals.pop(msg_id, None)
-            else:
-                self.intervals[msg_id] = max(interval, 10_000.0) / 1e6 if interval > 0 else 1.0
-            return mav.RESULT_ACCEPTED
-        return mav.RESULT_UNSUPPORTED
-
-    def _set_mode(self, mode: int) -> None:
-        self.mode = mode
-        now = time.monotonic()
-        if mode == MODES["RTL"] and self.airborne:
-            self.phase, self.phase_end = "returning", now + self.cfg.rtl_duration
-        elif mode == MODES["LAND"] and self.airborne:
-            self.phase, self.phase_end = "landing", now + self.cfg.land_duration
-        self._event(f"mode {MODE_NAMES.get(mode, mode)}")
-
-    def _disarm(self, why: str) -> None:
-        self.armed = False
-        self.airborne = False
-        self.phase, self.phase_end = "landed", math.inf
-        self.next_step = math.inf
-        self._event(why)
-
-    def _advance(self, now: float) -> None:
-        p = self.cfg.params
-        dt, self.last_advance = now - self.last_advance, now
-        if self.cfg.pad_rate > 0 and not self.airborne and not self.armed:
-            self.level = min(FULL, float(next_level(self.level, self.cfg.pad_rate * dt, 0.0)))
-        while self.airborne and now >= self.next_step:
-            d = self.rng.normal(p.mean_consumption, p.sd_consumption)
-            self.level = float(next_level(self.level, 0.0, d))
-            self.steps += 1
-            self.next_step += self.cfg.step_period
-        if now >= self.phase_end:
-            if self.phase == "returning":
-                self.phase, self.phase_end = "landing", now + self.cfg.land_duration
-            elif self.phase == "landing":
-                self._disarm("landed and disarmed")
-            elif self.phase == "taking_off":
-                self.phase, self.phase_end = "flying", math.inf
-
-    # ------------------------------------------------------------------ telemetry
-
-    def _telemetry(self, now: float) -> None:
-        if now >= self.next_heartbeat:
-            self.next_heartbeat = now + self.cfg.heartbeat_period
-            base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-            status = MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
-            ap = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
-            hb = mavlink2.MAVLink_heartbeat_message(MAV_TYPE_QUADROTOR, ap, base, self.mode, status, 3)
-            self._send(hb)
-        for msg_id, interval in self.intervals.items():
-            if now < self.next_send.get(msg_id, 0.0):
-                continue
-            self.next_send[msg_id] = now + interval
-            self._battery(msg_id, now)
-
-    def _reading(self) -> float:
-        """A gauge reading: the true level plus N(0, sd_observation), within 0..100."""
-        y = self.level + self.noise.normal(0.0, self.cfg.params.sd_observation)
-        return float(np.clip(y, 0.0, FULL))
-
-    def _battery(self, msg_id: int, now: float) -> None:
-        booting = self.battery_messages < self.cfg.boot_unknown
-        self.battery_messages += 1
-        if msg_id == mav.MSG_ID_SYS_STATUS:
-            if booting:
-                volts_mv, current, remaining = 0, -1, -1
-            else:
-                y = self._reading()
-                volts_mv, current, remaining = int(round(self._cell_mv(y) * self.cfg.cells)), self._current_ca(), round(y)
-            self._send(mavlink2.MAVLink_sys_status_message(0, 0, 0, 250, volts_mv, current, remaining, 0, 0, 0, 0, 0, 0))
-        else:
-            self._send(self._battery_status_msg(booting))
-
-    def _battery_status_msg(self, booting: bool = False) -> Any:
-        c = self.cfg
-        if booting:
-            return mavlink2.MAVLink_battery_status_message(
-                0, 1, 1, mav.INT16_MAX, [mav.UINT16_MAX] * 10, -1, -1, -1, -1, 0, 0, [0, 0, 0, 0], 0, 0
-            )
-        y = self._reading()
-        cell = int(round(self._cell_mv(y)))
-        cells = [cell] * c.cells + [mav.UINT16_MAX] * (10 - c.cells)
-        consumed = (FULL - y) / FULL * c.capacity_mah  # mAh
-        time_left = int((c.capacity_mah - consumed) / 1000.0 / c.flying_current * 3600) if self.airborne else 0
-        state = mav.CHARGE_STATE_OK if y > 20 else (mav.CHARGE_STATE_LOW if y > 10 else mav.CHARGE_STATE_CRITICAL)
-        return mavlink2.MAVLink_battery_status_message(
-            0, 1, 1, 3000, cells[:10], self._current_ca(), int(consumed), int(consumed * 3.6 * c.cells * 3.7 / 100),
-            round(y), time_left, state, [0, 0, 0, 0], 0, 0,
-        )
-
-    def _cell_mv(self, percent: float) -> float:
-        # The open-circuit curve the belief node's voltage fallback reads back.
-        return float(self.ocv.to_voltage(percent)) / self.ocv.cells * 1000.0
-
-    def _current_ca(self) -> int:
-        return int(self.cfg.flying_current * 100) if self.airborne else 0
 
     def _flush_acks(self, now: float) -> None:
         due = [a for a in self.pending_acks if a[0] <= now]
@@ -598,8 +470,8 @@ class Emulator:
 
 
 def _result(text: str) -> int:
-    names = {v: k for k, v in mav.RESULT_NAMES.items()}
-    return names[text.upper()] if text.upper() in names else int(text)
+    value = getattr(mavlink2, f"MAV_RESULT_{text.upper()}", None)
+    return int(value) if value is not None else int(text)
 
 
 def _fault(text: str) -> dict[str, str]:
@@ -626,6 +498,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--land-duration", type=float, default=2.0)
     ap.add_argument("--takeoff-duration", type=float, default=2.0)
     ap.add_argument("--pad-rate", type=float, default=0.0, help="%%/s gained on a charging pad while landed and disarmed")
+    ap.add_argument("--mission-items", type=int, default=0, help="mission items flown in AUTO (0: no mission)")
+    ap.add_argument("--item-duration", type=float, default=2.0, help="s per mission item")
+    ap.add_argument("--away-m", type=float, default=120.0, help="m from home while flying the mission")
+    ap.add_argument("--arm-delay", type=float, default=0.0, help="s after boot before the pre-arm checks pass")
+    ap.add_argument("--low-mah", type=float, default=0.0, help="BATT_LOW_MAH (remaining mAh; 0: off)")
+    ap.add_argument("--crt-mah", type=float, default=0.0, help="BATT_CRT_MAH (remaining mAh; 0: off)")
+    ap.add_argument("--monitor", choices=("smart", "analog"), default="smart", help="analog: mAh since boot (BATT_MONITOR 4)")
     ap.add_argument("--deny", action="append", default=[], metavar="CMD[=RESULT]", help="always refuse a command id")
     ap.add_argument(
         "--fault",
@@ -650,7 +529,7 @@ def main(argv: list[str] | None = None) -> int:
         deny = {}
         for d in args.deny:
             cmd, _, res = d.partition("=")
-            deny[int(cmd)] = _result(res) if res else mav.RESULT_DENIED
+            deny[int(cmd)] = _result(res) if res else mavlink2.MAV_RESULT_DENIED
         faults = [_fault(f) for f in args.fault]
         udp_out = None
         if args.udp_out:
@@ -667,18 +546,20 @@ def main(argv: list[str] | None = None) -> int:
         initial_level=args.initial_level, step_period=args.step_period, start_flying=not args.on_ground,
         stream_rate=args.stream_rate, boot_unknown=args.boot_unknown, rtl_duration=args.rtl_duration,
         land_duration=args.land_duration, takeoff_duration=args.takeoff_duration, pad_rate=args.pad_rate, deny=deny,
-        signing_key=key,
+        signing_key=key, mission_items=args.mission_items, item_duration=args.item_duration, away_m=args.away_m,
+        arm_delay=args.arm_delay, low_mah=args.low_mah, crt_mah=args.crt_mah, monitor=args.monitor,
     )
-    emu = Emulator(cfg)
     try:
+        emu = Emulator(cfg)
         emu.open()
-    except OSError as exc:
-        print(f"autopilot_emulator: error: cannot listen: {exc}", file=sys.stderr)
+    except (OSError, ValueError) as exc:
+        print(f"autopilot_emulator: error: cannot start: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    print(f"autopilot_emulator: serving tcp={args.tcp} udp={args.udp} udp_out={args.udp_out} level={emu.level:.1f} %", flush=True)
+    print(f"autopilot_emulator: serving tcp={args.tcp} udp={args.udp} udp_out={args.udp_out} "
+          f"level={emu.vehicle.level:.1f} %", flush=True)
     start = time.monotonic()
     todo = sorted(faults, key=lambda f: float(f.get("at", 0)))
     while not stop.is_set():

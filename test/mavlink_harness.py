@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import socket
 import sys
 import threading
@@ -9,6 +10,7 @@ import time
 import uuid
 from pathlib import Path
 
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
@@ -32,7 +34,41 @@ FAST = {
     "land_timeout": 20.0,
     "charge_timeout": 10.0,
     "step_period": 0.0,  # every battery message is published
+    "charge_method": "reset",  # the emulator is a simulator: BATTERY_RESET charges it
+    "simulator": True,
+    "cooldown": 0.0,
 }
+
+
+#: Short emulator timings; a test module may set EMULATOR_DEFAULTS to change them.
+SHORT = dict(rtl_duration=0.6, land_duration=0.4, takeoff_duration=0.3, heartbeat_period=0.2)
+
+
+@pytest.fixture(name="probe")
+def probe_fixture(request):
+    """A Probe in a namespace named after the test (a valid ROS name: no "__")."""
+    tail = request.node.name.split("[")[0].removeprefix("test_")[-24:]
+    p = Probe("/drone_" + re.sub("_+", "_", tail).strip("_"))
+    yield p
+    p.close()
+
+
+@pytest.fixture(name="emulators")
+def emulators_fixture(request):
+    """make(**config) starts an emulator in this process; all are stopped after the test."""
+    from sim.autopilot_emulator import Emulator, EmulatorConfig
+
+    defaults = getattr(request.module, "EMULATOR_DEFAULTS", SHORT)
+    started: list = []
+
+    def make(**kw):
+        emu = Emulator(EmulatorConfig(**{**defaults, **kw})).start()
+        started.append(emu)
+        return emu
+
+    yield make
+    for emu in started:
+        emu.stop()
 
 
 def free_port(kind: int = socket.SOCK_STREAM) -> int:
@@ -129,6 +165,21 @@ class Probe:
                     return
                 threading.Event().wait(0.02)
         raise TimeoutError(f"recharge_cmd {add} had no effect within {timeout:.0f} s")
+
+    def call(self, srv_type, name: str, request, timeout: float = 10.0):
+        """Call one of the bridge's services (relative to the namespace) and return the response."""
+        client = self.node.create_client(srv_type, f"{self.ns}/{name}")
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f"service {name} not available within {timeout:.0f} s")
+            future = client.call_async(request)
+            done = threading.Event()
+            future.add_done_callback(lambda _f: done.set())
+            if not done.wait(timeout):
+                raise TimeoutError(f"service {name} did not answer within {timeout:.0f} s")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
 
     def close(self) -> None:
         self.node.destroy_node()

@@ -10,8 +10,10 @@ import math
 
 import pytest
 
+from drone_energy.autopilot import vehicle as v
 from msg_adapters import mavlink as mav
-from msg_adapters.mavlink_wire import load_signing_key, mavlink2
+from msg_adapters import mavlink_vehicle as mv
+from msg_adapters.mavlink_wire import load_signing_key, mavlink2, mavutil
 
 U16 = mav.UINT16_MAX
 
@@ -30,7 +32,7 @@ def battery_status(**kw):
     fields = dict(
         id=0, battery_function=1, type=1, temperature=2534, voltages=[4100, 4050, 4000, 3950] + [U16] * 6,
         current_battery=1234, current_consumed=1500, energy_consumed=800, battery_remaining=57,
-        time_remaining=600, charge_state=mav.CHARGE_STATE_OK, voltages_ext=[0, 0, 0, 0], mode=0, fault_bitmask=0,
+        time_remaining=600, charge_state=mavlink2.MAV_BATTERY_CHARGE_STATE_OK, voltages_ext=[0, 0, 0, 0], mode=0, fault_bitmask=0,
     )
     fields.update(kw)
     return mavlink2.MAVLink_battery_status_message(**fields)
@@ -124,17 +126,22 @@ def test_sys_status_fields_and_markers(wire):
 
 
 def test_charge_state_mapping(wire):
+    cs = "MAV_BATTERY_CHARGE_STATE_"
     cases = {
-        mav.CHARGE_STATE_UNDEFINED: mav.HEALTH_UNKNOWN,
-        mav.CHARGE_STATE_LOW: mav.HEALTH_GOOD,
-        mav.CHARGE_STATE_EMERGENCY: mav.HEALTH_DEAD,
-        mav.CHARGE_STATE_FAILED: mav.HEALTH_UNSPEC_FAILURE,
-        mav.CHARGE_STATE_UNHEALTHY: mav.HEALTH_UNSPEC_FAILURE,
-        250: mav.HEALTH_UNKNOWN,
+        "UNDEFINED": mav.HEALTH_UNKNOWN,
+        "OK": mav.HEALTH_GOOD,
+        "LOW": mav.HEALTH_GOOD,
+        "CRITICAL": mav.HEALTH_DEAD,  # the autopilot's critical failsafe shows in power_supply_health
+        "EMERGENCY": mav.HEALTH_DEAD,
+        "FAILED": mav.HEALTH_UNSPEC_FAILURE,
+        "UNHEALTHY": mav.HEALTH_UNSPEC_FAILURE,
     }
     for state, health in cases.items():
-        assert mav.from_battery_status(wire(battery_status(charge_state=state))).health == health
-    charging = mav.from_battery_status(wire(battery_status(charge_state=mav.CHARGE_STATE_CHARGING)))
+        r = mav.from_battery_status(wire(battery_status(charge_state=getattr(mavlink2, cs + state))))
+        assert r.health == health and r.charge_state == state
+    odd = mav.from_battery_status(wire(battery_status(charge_state=250)))
+    assert odd.health == mav.HEALTH_UNKNOWN and odd.charge_state == "UNDEFINED"
+    charging = mav.from_battery_status(wire(battery_status(charge_state=mavlink2.MAV_BATTERY_CHARGE_STATE_CHARGING)))
     assert charging.status == mav.STATUS_CHARGING
 
 
@@ -159,24 +166,66 @@ def test_garbage_attributes_never_raise():
     r = mav.from_battery_status(Odd())
     assert not r.present and math.isnan(r.temperature) and r.battery_id == 0
     assert mav.from_sys_status(object()).present is False
-    assert mav.from_heartbeat(object()) is None
 
 
 def test_heartbeat(wire):
-    hb = mav.from_heartbeat(wire(mavlink2.MAVLink_heartbeat_message(2, 3, 128 | 1, 6, 4, 3)))
-    assert hb.armed and hb.custom_mode == 6 and hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
-    gcs = mavlink2.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3)
-    assert mav.from_heartbeat(wire(gcs)) is None
+    acm = {name: num for num, name in mavutil.mode_mapping_acm.items()}
+    msg = mavlink2.MAVLink_heartbeat_message(type=2, autopilot=3, base_mode=128 | 1, custom_mode=acm["SMART_RTL"],
+                                             system_status=mavlink2.MAV_STATE_CRITICAL, mavlink_version=3)
+    hb = mv.heartbeat(wire(msg))
+    assert hb == v.Heartbeat(armed=True, mode="SMART_RTL", state="CRITICAL", autopilot=v.ARDUPILOT)
+    px4 = mavlink2.MAVLink_heartbeat_message(type=2, autopilot=12, base_mode=1, custom_mode=(4 << 16) | (4 << 24),
+                                             system_status=3, mavlink_version=3)
+    assert mv.heartbeat(wire(px4)) == v.Heartbeat(False, "MISSION", "STANDBY", v.PX4)
+    gcs = mavlink2.MAVLink_heartbeat_message(type=mavlink2.MAV_TYPE_GCS, autopilot=mavlink2.MAV_AUTOPILOT_INVALID,
+                                             base_mode=0, custom_mode=0, system_status=4, mavlink_version=3)
+    assert mv.heartbeat(wire(gcs)) is None
+    assert mv.heartbeat(object()) is None
 
 
-def test_modes():
-    assert mav.mode_params(mav.MAV_AUTOPILOT_ARDUPILOTMEGA, "rtl") == (1.0, 6.0, 0.0)
-    assert mav.mode_params(mav.MAV_AUTOPILOT_PX4, "AUTO.RTL") == (1.0, 4.0, 5.0)
-    assert mav.mode_matches(mav.MAV_AUTOPILOT_PX4, (4 << 16) | (5 << 24), "AUTO.RTL")
-    assert not mav.mode_matches(mav.MAV_AUTOPILOT_PX4, (4 << 16) | (6 << 24), "AUTO.RTL")
-    assert mav.mode_matches(mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 4, "GUIDED")
-    with pytest.raises(ValueError, match="unknown"):
-        mav.mode_params(mav.MAV_AUTOPILOT_ARDUPILOTMEGA, "NOPE")
+def test_modes_come_from_pymavlink_and_are_checked():
+    """Finding 6: SMART_RTL by name; a bad name is a one-line error; PX4 from px4_map."""
+    assert mv.canonical_mode("arducopter", "smart_rtl") == "SMART_RTL"
+    assert mv.encode(v.Request(v.SET_MODE, ("SMART_RTL",)), "arducopter")[1][:3] == (1.0, 21.0, 0.0)
+    assert mv.encode(v.Request(v.SET_MODE, ("RTL",)), "arduplane")[1][:3] == (1.0, 11.0, 0.0)
+    assert mv.encode(v.Request(v.SET_MODE, ("AUTO.RTL",)), "px4") == (mavlink2.MAV_CMD_DO_SET_MODE,
+                                                                      (1.0, 4.0, 5.0, 0.0, 0.0, 0.0, 0.0))
+    for vehicle, name in (("arducopter", "WARP"), ("px4", "GUIDED"), ("arduplane", "ALT_HOLD")):
+        with pytest.raises(ValueError, match=f"unknown {vehicle} mode") as err:
+            mv.canonical_mode(vehicle, name)
+        assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="vehicle must be one of"):
+        mv.canonical_mode("helicopter", "RTL")
+
+
+def test_commands_encode_with_the_dialect():
+    enc = mv.encode
+    assert enc(v.Request(v.RETURN_TO_LAUNCH), "arducopter") == (mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH, (0.0,) * 7)
+    assert enc(v.Request(v.BATTERY_RESET, (1, 80.0)), "arducopter")[0] == mavlink2.MAV_CMD_BATTERY_RESET
+    cmd, params = enc(v.Request(v.SET_MISSION_CURRENT, (4,)), "px4")
+    assert cmd == mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT and params[0] == 4.0  # ArduPilot and PX4 alike
+    cmd, params = enc(v.Request(v.TAKEOFF, (12.0,)), "arducopter")
+    assert cmd == mavlink2.MAV_CMD_NAV_TAKEOFF and params[6] == 12.0 and math.isnan(params[3])
+    assert enc(v.Request(v.MESSAGE_INTERVAL, ("MISSION_CURRENT", 4.0)), "arducopter")[1][:2] == (42.0, 250000.0)
+    assert mv.ack_kind(mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT) == v.SET_MISSION_CURRENT and mv.ack_kind(9999) == ""
+    assert mv.reply_name(mavlink2.MAV_RESULT_TEMPORARILY_REJECTED) == v.TEMPORARILY_REJECTED
+    assert mv.reply_name(77) == "RESULT_77"
+
+
+def test_vehicle_telemetry(wire):
+    gpi = mavlink2.MAVLink_global_position_int_message(time_boot_ms=5000, lat=-353632620, lon=1491652370, alt=0,
+                                                       relative_alt=0, vx=0, vy=0, vz=0, hdg=0)
+    m = wire(gpi)
+    assert mv.position(m) == v.Position(-35.363262, 149.165237) and mv.boot_ms(m) == 5000.0
+    assert mv.position(object()) is None and math.isnan(mv.boot_ms(object()))
+    bit = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+    ss = mavlink2.MAVLink_sys_status_message(bit, bit, 0, 0, 12600, 0, 50, 0, 0, 0, 0, 0, 0)
+    assert mv.prearm_ready(wire(ss)) is False
+    ss.onboard_control_sensors_health = bit
+    assert mv.prearm_ready(wire(ss)) is True
+    assert mv.prearm_ready(wire(sys_status())) is None  # not reported
+    st = mavlink2.MAVLink_statustext_message(severity=2, text=b"Battery 1 is critical", id=0, chunk_seq=0)
+    assert mv.statustext(wire(st)) == (2, "Battery 1 is critical")
 
 
 def test_battery_state_message(wire):

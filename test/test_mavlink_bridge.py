@@ -17,35 +17,10 @@ import threading
 import tty
 
 import pytest
-from mavlink_harness import BIN, Probe, bridge_args, free_port
+from mavlink_harness import BIN, bridge_args, emulators_fixture, free_port, probe_fixture  # noqa: F401 (fixtures)
 
-from msg_adapters import mavlink as mav
 from msg_adapters.battery import OcvCurve
-from sim.autopilot_emulator import Emulator, EmulatorConfig
-
-SHORT = dict(rtl_duration=0.6, land_duration=0.4, takeoff_duration=0.3, heartbeat_period=0.2)
-
-
-@pytest.fixture
-def probe(request):
-    ns = f"/drone_{request.node.name.split('[')[0][-20:].replace('test_', '')}"
-    p = Probe(ns)
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def emulators():
-    started: list[Emulator] = []
-
-    def make(**kw) -> Emulator:
-        emu = Emulator(EmulatorConfig(**{**SHORT, **kw})).start()
-        started.append(emu)
-        return emu
-
-    yield make
-    for emu in started:
-        emu.stop()
+from msg_adapters.mavlink_wire import mavlink2
 
 
 def alive(proc) -> bool:
@@ -76,9 +51,10 @@ def test_telemetry_over_tcp(procs, probe, emulators, wait_until):
         assert m.current == pytest.approx(-15.0) and m.temperature == pytest.approx(30.0)
         assert m.power_supply_status == 2 and m.power_supply_health == 1 and m.present
     # the streams were asked for: the emulator sends nothing until then
-    intervals = emu.commands_of(mav.CMD_SET_MESSAGE_INTERVAL)
-    assert len(intervals) == 2 and all(c[2] == mav.RESULT_ACCEPTED for c in intervals)
-    d = wait_until(lambda: probe.diag().get("streams_accepted") == "1,147" and probe.diag(), what="diagnostics")
+    intervals = emu.commands_of(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL)
+    assert len(intervals) == 5 and all(c[2] == mavlink2.MAV_RESULT_ACCEPTED for c in intervals)
+    streams = "BATTERY_STATUS,GLOBAL_POSITION_INT,HOME_POSITION,MISSION_CURRENT,SYS_STATUS"
+    d = wait_until(lambda: probe.diag().get("streams_accepted") == streams and probe.diag(), what="diagnostics")
     assert d["link_state"] == "UP" and d["_level"] == "0" and d["autopilot"] == "1/1"
     assert alive(bridge)
     assert procs.stop(bridge) == 0
@@ -87,14 +63,14 @@ def test_telemetry_over_tcp(procs, probe, emulators, wait_until):
 def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until):
     port = free_port(socket.SOCK_DGRAM)
     emu = emulators(udp_port=port, seed=4, initial_level=35.0, step_period=2.0)
-    emu.nack_next(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_TEMPORARILY_REJECTED)
-    emu.delay_acks(mav.CMD_BATTERY_RESET, 0.5)  # under the ACK timeout: no re-send
-    emu.swallow_acks(mav.CMD_NAV_TAKEOFF)  # lost ACK: re-sent, the emulator then refuses (airborne)
+    emu.nack_next(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink2.MAV_RESULT_TEMPORARILY_REJECTED)
+    emu.delay_acks(mavlink2.MAV_CMD_BATTERY_RESET, 0.5)  # under the ACK timeout: no re-send
+    emu.swallow_acks(mavlink2.MAV_CMD_NAV_TAKEOFF)  # lost ACK: re-sent, the emulator then refuses (airborne)
     procs.start(bridge_args(probe.ns, f"udpout:127.0.0.1:{port}", resume="takeoff", takeoff_altitude=5.0))
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
     level = emu.snapshot()["level"]
-    probe.command_until(40.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    probe.command_until(40.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
     for _ in range(5):
         probe.send(25.0)  # a cycle in progress is never restarted
@@ -103,14 +79,14 @@ def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until
     snap = emu.snapshot()
     assert len(snap["battery_resets"]) == 1
     assert abs(snap["battery_resets"][0][1] - (level + 40.0)) < 10.0  # the noisy reading at the request + 40
-    rtl = emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)
-    assert [c[2] for c in rtl] == [mav.RESULT_TEMPORARILY_REJECTED, mav.RESULT_ACCEPTED]
-    assert len(emu.commands_of(mav.CMD_BATTERY_RESET)) == 1
-    takeoffs = emu.commands_of(mav.CMD_NAV_TAKEOFF)
-    assert [c[2] for c in takeoffs] == [mav.RESULT_ACCEPTED, mav.RESULT_FAILED]
+    rtl = emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert [c[2] for c in rtl] == [mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, mavlink2.MAV_RESULT_ACCEPTED]
+    assert len(emu.commands_of(mavlink2.MAV_CMD_BATTERY_RESET)) == 1
+    takeoffs = emu.commands_of(mavlink2.MAV_CMD_NAV_TAKEOFF)
+    assert [c[2] for c in takeoffs] == [mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_FAILED]
     d = wait_until(lambda: probe.diag().get("cycles_failed") == "1" and probe.diag(), what="diagnostics")
     # The re-sent takeoff was refused (already airborne): reported, not retried.
-    assert "NAV_TAKEOFF FAILED" in d["last_outcome"] and d["_level"] == "2"
+    assert "TAKEOFF FAILED" in d["last_outcome"] and d["_level"] == "2"
     assert d["cycles_started"] == "1" and int(d["recharge_cmd_ignored"]) >= 5
     assert snap["airborne"] and snap["armed"] and snap["mode"] == "GUIDED"
 
@@ -120,26 +96,26 @@ def test_charging_pad_cycle_waits_for_the_autopilots_reading(procs, probe, emula
     emu = emulators(tcp_port=port, seed=14, initial_level=30.0, step_period=100.0, pad_rate=15.0)
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}", charge_method="wait", resume="takeoff"))
     wait_until(lambda: any(m.present for m in probe.battery), timeout=20, what="telemetry")
-    probe.command_until(40.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    probe.command_until(40.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: "CHARGING" in probe.states, what="CHARGING")
     wait_until(lambda: probe.states[-1] == "IDLE" and "RESUMING" in probe.states, timeout=20, what="cycle end")
     snap = emu.snapshot()
-    assert snap["battery_resets"] == [] and emu.commands_of(mav.CMD_BATTERY_RESET) == []  # the pad charged it
+    assert snap["battery_resets"] == [] and emu.commands_of(mavlink2.MAV_CMD_BATTERY_RESET) == []  # the pad charged it
     assert snap["level"] >= 30.0 + 40.0 - 2.0 - 6.0  # target - tolerance - gauge noise (3 sd)
     assert snap["airborne"]
 
 
 def test_denied_return_is_reported_not_retried(procs, probe, emulators, wait_until):
     port = free_port()
-    emu = emulators(tcp_port=port, seed=5, deny={mav.CMD_NAV_RETURN_TO_LAUNCH: mav.RESULT_DENIED})
+    emu = emulators(tcp_port=port, seed=5, deny={mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH: mavlink2.MAV_RESULT_DENIED})
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
     wait_until(lambda: probe.diag().get("link_state") == "UP", timeout=20, what="link up")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.command_until(30.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH), every=1.0)
+    probe.command_until(30.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH), every=1.0)
     d = wait_until(lambda: int(probe.diag().get("cycles_failed", 0)) >= 1 and probe.diag(), timeout=10, what="failure")
-    assert "NAV_RETURN_TO_LAUNCH DENIED" in d["last_outcome"] and d["_level"] == "2"
+    assert "RETURN_TO_LAUNCH DENIED" in d["last_outcome"] and d["_level"] == "2"
     # one RTL per cycle: a DENIED command is not retried
-    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == int(d["cycles_started"]) == int(d["cycles_failed"])
+    assert len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)) == int(d["cycles_started"]) == int(d["cycles_failed"])
     assert emu.snapshot()["battery_resets"] == []
 
 
@@ -149,7 +125,7 @@ def test_link_loss_and_recovery_without_duplicate_cycles(procs, probe, emulators
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}"))
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.command_until(50.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    probe.command_until(50.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
     emu.drop_link(3.0)  # 2x the bridge's link timeout; the vehicle lands meanwhile
     wait_until(lambda: probe.ever(lambda d: d["link_state"] != "UP" and d["_level"] == "2"), what="loss reported")
@@ -172,7 +148,7 @@ def test_link_loss_and_recovery_without_duplicate_cycles(procs, probe, emulators
     assert d["cycles_started"] == "1" and d["link_state"] == "UP" and int(d["link_losses"]) >= 1
     assert int(d["connects"]) >= 2 and int(d["recharge_cmd_ignored"]) >= 1
     assert len(emu.snapshot()["battery_resets"]) == 1
-    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == 1
+    assert len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)) == 1
     assert probe.states.count("RETURNING") == 1
 
 
@@ -191,7 +167,7 @@ def test_garbage_and_malformed_do_not_crash_or_stall(procs, probe, emulators, wa
     d = wait_until(lambda: int(probe.diag().get("bad_data", 0)) > 15 and probe.diag(), what="bad data counted")
     assert d["link_losses"] == "0" and d["callback_errors"] == "0" and d["link_state"] == "UP"
     # and the bridge still does its job
-    probe.command_until(30.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    probe.command_until(30.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: probe.states[-1] == "IDLE" and "CHARGING" in probe.states, timeout=20, what="cycle")
     assert len(emu.snapshot()["battery_resets"]) == 1 and alive(bridge)
 
@@ -212,7 +188,7 @@ def test_signing_both_sides(procs, probe, emulators, keys, wait_until):
     procs.start(bridge_args(probe.ns, f"tcp:127.0.0.1:{port}", signing_key_file=str(keys[0])))
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="signed telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    probe.command_until(20.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    probe.command_until(20.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: len(emu.snapshot()["battery_resets"]) == 1, timeout=20, what="signed commands executed")
     snap = emu.snapshot()
     assert snap["unsigned_rejected"] == 0 and snap["bad_signature"] == 0
@@ -310,7 +286,7 @@ def test_serial_link_over_a_pty(procs, probe, emulators, pty_relay, wait_until):
     device = pty_relay(port)
     procs.start(bridge_args(probe.ns, device, baud=57600))
     wait_until(lambda: sum(m.present for m in probe.battery) >= 3, timeout=20, what="telemetry over the serial link")
-    probe.command_until(30.0, lambda: emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH))
+    probe.command_until(30.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
     wait_until(lambda: len(emu.snapshot()["battery_resets"]) == 1, timeout=20, what="a cycle over the serial link")
     assert probe.diag()["link_state"] == "UP"
 

@@ -15,11 +15,13 @@ import numpy as np
 from mavlink_harness import free_port
 from rclpy.time import Time
 
+from drone_energy.autopilot import vehicle as v
+from drone_energy.autopilot.recharge_cycle import STATES, CycleConfig, RechargeCycle
 from drone_energy.nodes.mavlink_link import UP, MavlinkLink
 from msg_adapters import mavlink as mav
+from msg_adapters import mavlink_vehicle as mv
 from msg_adapters.mavlink_ros import to_battery_state
 from msg_adapters.mavlink_wire import mavlink2
-from msg_adapters.recharge_cycle import CycleConfig, RechargeCycle
 
 WIRE = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
 
@@ -67,7 +69,13 @@ def test_random_battery_packets_convert_within_physical_bounds():
             int(ints(rng, 0, 255)), int(ints(rng, 0, 255)), int(ints(rng, 0, 255)), int(ints(rng, 0, 2**32 - 1)),
             int(ints(rng, 0, 255)), int(ints(rng, 0, 255)),
         )
-        mav.from_heartbeat(roundtrip(hb))
+        mv.heartbeat(roundtrip(hb))
+        gpi = mavlink2.MAVLink_global_position_int_message(
+            int(ints(rng, 0, 2**32 - 1)), int(ints(rng, -(2**31), 2**31 - 1)), int(ints(rng, -(2**31), 2**31 - 1)),
+            0, 0, 0, 0, 0, int(ints(rng, 0, 65535)))
+        where = mv.position(roundtrip(gpi))
+        assert where is None or (-90 <= where.lat <= 90 and -180 <= where.lon <= 180)
+        mv.prearm_ready(roundtrip(ss))
 
 
 def test_random_bytes_on_the_link_never_raise_and_real_heartbeats_still_count():
@@ -76,7 +84,7 @@ def test_random_bytes_on_the_link_never_raise_and_real_heartbeats_still_count():
     link = MavlinkLink(f"udpin:127.0.0.1:{port}", link_timeout=5.0)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     ap = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
-    hb = mavlink2.MAVLink_heartbeat_message(2, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 4, 4, 3)
+    hb = mavlink2.MAVLink_heartbeat_message(2, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 4, 4, 3)
     try:
         deadline = time.monotonic() + 10
         while link._conn is None and time.monotonic() < deadline:  # the connection opens in a thread
@@ -101,43 +109,61 @@ def test_random_bytes_on_the_link_never_raise_and_real_heartbeats_still_count():
 
 def test_random_event_sequences_keep_the_cycle_bounded():
     rng = np.random.default_rng(3)
-    commands = [mav.CMD_NAV_RETURN_TO_LAUNCH, mav.CMD_NAV_LAND, mav.CMD_DO_SET_MODE, mav.CMD_COMPONENT_ARM_DISARM,
-                mav.CMD_NAV_TAKEOFF, mav.CMD_BATTERY_RESET, 0, 65535]
+    kinds = [v.RETURN_TO_LAUNCH, v.LAND, v.SET_MODE, v.ARM, v.TAKEOFF, v.BATTERY_RESET, v.SET_MISSION_CURRENT, ""]
+    replies = [v.ACCEPTED, v.TEMPORARILY_REJECTED, v.DENIED, v.UNSUPPORTED, v.FAILED, v.IN_PROGRESS, v.CANCELLED, "RESULT_9"]
+    charge_states = ["OK", "LOW", "CRITICAL", "UNDEFINED", "EMERGENCY"]
     totals = []
     for trial in range(60):
         cfg = CycleConfig(
-            return_method=["rtl", "land", "mode"][trial % 3], charge_method=["battery_reset", "wait"][trial % 2],
+            return_method=["rtl", "land", "mode"][trial % 3], charge_method=["reset", "wait", "external"][trial % 3],
             resume=["none", "takeoff"][trial % 2], after_takeoff_mode="AUTO" if trial % 4 == 1 else "",
-            ack_timeout=0.5, max_attempts=3, land_timeout=5.0, charge_timeout=5.0,
+            ack_timeout=0.5, max_attempts=3, land_timeout=5.0, charge_timeout=5.0, decision_timeout=5.0,
+            ready_timeout=5.0, cooldown=float(trial % 3), retry_delay=0.2, backoff_max=1.0,
         )
         m = RechargeCycle(cfg)
-        now, sends = 0.0, {}
+        now, sends, boot_ms = 0.0, {}, 0.0
         for _ in range(400):
             now += float(rng.exponential(0.2))
-            event = int(rng.integers(0, 6))
+            event = int(rng.integers(0, 10))
             if event == 0:
-                m.request(float(rng.choice([rng.normal(30, 30), math.nan, math.inf, 0.0])), now)
+                m.request(float(rng.choice([rng.normal(30, 30), math.nan, math.inf, 0.0, 1e9, 1e-6])), now)
             elif event == 1:  # mostly an answer to the command in flight, often ACCEPTED
                 flying = m.in_flight
-                cmd_id = flying.command if flying is not None and rng.random() < 0.7 else int(rng.choice(commands))
-                result = mav.RESULT_ACCEPTED if rng.random() < 0.6 else int(rng.integers(-1, 10))
-                m.on_ack(cmd_id, result, now)
+                kind = flying.kind if flying is not None and rng.random() < 0.7 else str(rng.choice(kinds))
+                reply = v.ACCEPTED if rng.random() < 0.6 else str(rng.choice(replies))
+                m.on_ack(kind, reply, now)
             elif event == 2:
-                m.on_heartbeat(mav.Heartbeat(bool(rng.integers(0, 2)), int(rng.integers(0, 20)), 0, 4,
-                                             int(rng.choice([3, 12])), 2), now)
+                m.on_heartbeat(v.Heartbeat(bool(rng.integers(0, 2)), str(rng.choice(["AUTO", "RTL", "LAND", "GUIDED", ""])),
+                                           str(rng.choice(["ACTIVE", "STANDBY", "CRITICAL"], p=[0.45, 0.45, 0.1])),
+                                           str(rng.choice([v.ARDUPILOT, v.PX4]))), now)
             elif event == 3:
-                m.on_level(float(rng.choice([rng.uniform(-50, 150), math.nan, math.inf])), now)
+                m.on_battery(float(rng.choice([rng.uniform(-50, 150), math.nan, math.inf])),
+                             str(rng.choice(charge_states, p=[0.6, 0.1, 0.1, 0.15, 0.05])), now)
             elif event == 4:
                 m.on_link(bool(rng.integers(0, 2)), now)
-            cmd = m.tick(now)
-            if cmd is not None:
-                key = (m.counters.started, cmd.label, cmd.command)
-                sends[key] = sends.get(key, 0) + 1
-                assert cmd.attempt == sends[key] <= cfg.max_attempts  # bounded, in order
-                assert len(cmd.params) == 7
-            assert m.state in ("IDLE", "RETURNING", "LANDING", "CHARGING", "RESUMING")
+            elif event == 5:  # time_boot_ms: mostly forward, sometimes a reboot
+                boot_ms = boot_ms + 200.0 if rng.random() < 0.97 else float(rng.uniform(0, 500))
+                m.on_boot_ms(boot_ms, now)
+            elif event == 6:
+                m.on_position(v.Position(float(rng.uniform(-35.3640, -35.3625)), 149.165237))
+                m.on_home(v.Position(-35.363262, 149.165237))
+            elif event == 7:
+                m.on_ready(bool(rng.integers(0, 2)) if rng.random() < 0.8 else None)
+                m.on_mission_current(int(rng.integers(0, 8)))
+            elif event == 8:
+                m.decide(bool(rng.integers(0, 2)), now)
+            else:
+                m.confirm_charged(now)
+            req = m.tick(now)
+            if req is not None:
+                # a new command starts at attempt 1; a re-send of it counts on by one, never past the bound
+                last = sends.get((m.counters.started, req.kind), 0)
+                assert req.attempt in (1, last + 1) and req.attempt <= cfg.max_attempts
+                sends[(m.counters.started, req.kind)] = req.attempt
+                assert req.kind in kinds
+            assert m.state in STATES
         c = m.counters
-        assert c.completed + c.failed <= c.started <= c.completed + c.failed + 1
-        totals.append((c.started, c.completed, c.failed, c.resends))
-    started, completed, failed, resends = (sum(t[i] for t in totals) for i in range(4))
-    assert completed > 0 and failed > 0 and resends > 0  # the random walk reached every outcome
+        assert c.completed + c.failed + c.yielded <= c.started <= c.completed + c.failed + c.yielded + 1
+        totals.append((c.started, c.completed, c.failed, c.resends, c.yielded))
+    started, completed, failed, resends, yielded = (sum(t[i] for t in totals) for i in range(5))
+    assert completed > 0 and failed > 0 and resends > 0 and yielded > 0  # the random walk reached every outcome

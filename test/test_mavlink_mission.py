@@ -19,7 +19,7 @@ from mavlink_harness import Probe, bridge_args
 from ros_probe import exe
 from std_msgs.msg import Float32, Float64MultiArray
 
-from msg_adapters import mavlink as mav
+from msg_adapters.mavlink_wire import mavlink2
 from msg_adapters.runtime import parse_belief
 from sim.autopilot_emulator import Emulator, EmulatorConfig
 
@@ -89,8 +89,8 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
     assert d["cycles_failed"] == "0" and completed == started
     resets = snap["battery_resets"]
     assert len(resets) == started  # one BATTERY_RESET per cycle: no duplicates
-    assert len(emu.commands_of(mav.CMD_NAV_RETURN_TO_LAUNCH)) == started
-    assert len(emu.commands_of(mav.CMD_NAV_TAKEOFF)) == started
+    assert len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)) == started
+    assert len(emu.commands_of(mavlink2.MAV_CMD_NAV_TAKEOFF)) == started
     # each reset is a decision of the belief node: the reading it decided on plus its charge
     targets = [min(100.0, b["reading"] + b["charge"]) for b in decided if b["charge"] > 0 and math.isfinite(b["reading"])]
     for _, percent in resets:

@@ -1,133 +1,334 @@
-"""The recharge state machine on its own: transitions, ACK timeouts, retries, refusals."""
+"""The recharge state machine on its own (no ROS, no MAVLink): transitions, ACKs, retries,
+refusals, request screening, the autopilot's failsafe, charging sites, reboots, resume."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
-from msg_adapters import mavlink as mav
-from msg_adapters.recharge_cycle import CHARGING, IDLE, LANDING, RESUMING, RETURNING, CycleConfig, RechargeCycle
+from drone_energy.autopilot import vehicle as v
+from drone_energy.autopilot.recharge_cycle import (
+    CHARGING,
+    HELD,
+    IDLE,
+    LANDING,
+    RESUMING,
+    RETURNING,
+    CycleConfig,
+    RechargeCycle,
+)
+from drone_energy.autopilot.site import SiteCheck, distance_m, parse_pads
 
-AP = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+AP = v.ARDUPILOT
+HOME = v.Position(-35.363262, 149.165237)
+AWAY = v.Position(-35.363262, 149.167237)  # about 180 m east
 
 
-def hb(armed: bool, mode: str = "AUTO", autopilot: int = AP) -> mav.Heartbeat:
-    custom = mav.ARDUCOPTER_MODES[mode] if autopilot == AP else 0
-    return mav.Heartbeat(armed, custom, 1 | (128 if armed else 0), 4 if armed else 3, autopilot, 2)
+def hb(armed: bool, mode: str = "AUTO", state: str = "", autopilot: str = AP) -> v.Heartbeat:
+    return v.Heartbeat(armed, mode, state or ("ACTIVE" if armed else "STANDBY"), autopilot)
 
 
-def machine(**kw) -> RechargeCycle:
-    cfg = CycleConfig(ack_timeout=1.0, max_attempts=3, retry_delay=0.5, land_timeout=30, charge_timeout=10, **kw)
-    m = RechargeCycle(cfg)
-    m.on_heartbeat(hb(True), 0.0)
-    m.on_level(30.0, 0.0)
-    return m
+class Drive:
+    """A cycle with a clock of boot samples: landing needs a time_boot_ms sample after the disarm."""
+
+    def __init__(self, **kw) -> None:
+        kw = {"ack_timeout": 1.0, "max_attempts": 3, "retry_delay": 0.5, "land_timeout": 30, "charge_timeout": 10,
+              "charge_method": "reset", "cooldown": 0.0, **kw}
+        self.m = RechargeCycle(CycleConfig(**kw))
+        self.m.on_heartbeat(hb(True), 0.0)
+        self.m.on_battery(30.0, "OK", 0.0)
+        self.m.on_home(HOME)
+        self.m.on_position(AWAY)
+        self.boot_ms = 100_000.0
+
+    def sample(self, now: float) -> None:
+        self.boot_ms += 100.0
+        self.m.on_boot_ms(self.boot_ms, now)
+
+    def land(self, now: float, where: v.Position = HOME) -> None:
+        self.m.on_position(where)
+        self.m.on_heartbeat(hb(False, "RTL"), now)
+        self.sample(now + 0.05)
+
+    def accept(self, now: float) -> v.Request:
+        req = self.m.tick(now)
+        assert req is not None, self.m.state
+        self.m.on_ack(req.kind, v.ACCEPTED, now)
+        return req
 
 
-def test_full_cycle_with_takeoff():
-    m = machine(resume="takeoff", after_takeoff_mode="AUTO")
-    assert m.request(50.0, 0.0) and m.state == RETURNING and m.target == 80.0
-    cmd = m.tick(0.0)
-    assert cmd.command == mav.CMD_NAV_RETURN_TO_LAUNCH and cmd.attempt == 1
+def test_full_cycle_resumes_the_interrupted_mission_item():
+    d = Drive(resume="takeoff", after_takeoff_mode="AUTO")
+    m = d.m
+    m.on_mission_current(4)
+    started, _, _ = m.request(50.0, 0.0)
+    assert started and m.state == RETURNING and m.target == 80.0 and m.resume_seq == 4
+    req = m.tick(0.0)
+    assert req.kind == v.RETURN_TO_LAUNCH and req.attempt == 1
     assert m.tick(0.1) is None  # nothing re-sent while in flight
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_ACCEPTED, 0.2)
-    assert m.state == LANDING and m.tick(1.0) is None
-    m.on_heartbeat(hb(False, "RTL"), 5.0)
-    cmd = m.tick(5.0)
-    assert m.state == CHARGING and cmd.command == mav.CMD_BATTERY_RESET and cmd.params[:2] == (1.0, 80.0)
-    m.on_ack(mav.CMD_BATTERY_RESET, mav.RESULT_ACCEPTED, 5.1)
-    assert m.tick(5.2) is None and m.state == CHARGING  # waits for the autopilot's own reading
-    m.on_level(79.0, 5.5)  # within the 2 % tolerance
-    cmd = m.tick(5.5)
-    assert m.state == RESUMING and cmd.command == mav.CMD_DO_SET_MODE and cmd.params[1] == 4.0  # GUIDED
-    m.on_ack(mav.CMD_DO_SET_MODE, mav.RESULT_ACCEPTED, 5.6)
-    cmd = m.tick(5.6)
-    assert cmd.command == mav.CMD_COMPONENT_ARM_DISARM and cmd.params[0] == 1.0
-    m.on_ack(mav.CMD_COMPONENT_ARM_DISARM, mav.RESULT_ACCEPTED, 5.7)
-    cmd = m.tick(5.7)
-    assert cmd.command == mav.CMD_NAV_TAKEOFF and cmd.params[6] == 10.0
-    m.on_ack(mav.CMD_NAV_TAKEOFF, mav.RESULT_ACCEPTED, 5.8)
-    cmd = m.tick(5.8)
-    assert cmd.command == mav.CMD_DO_SET_MODE and cmd.params[1] == 3.0  # AUTO
-    m.on_ack(mav.CMD_DO_SET_MODE, mav.RESULT_ACCEPTED, 5.9)
+    m.on_ack(v.RETURN_TO_LAUNCH, v.ACCEPTED, 0.2)
+    assert m.state == LANDING
+    m.on_heartbeat(hb(False, "RTL"), 5.0)  # disarmed, but no boot-time sample after it yet
+    assert m.tick(5.0) is None and m.state == LANDING
+    m.on_mission_current(0)  # ArduCopter resets the mission on disarm
+    d.land(5.1)
+    req = m.tick(5.2)
+    assert m.state == CHARGING and req.kind == v.BATTERY_RESET and req.args == (1, 80.0)
+    m.on_ack(v.BATTERY_RESET, v.ACCEPTED, 5.3)
+    assert m.tick(5.4) is None and m.state == CHARGING  # waits for the autopilot's own reading
+    m.on_battery(79.0, "OK", 5.5)  # within the 2 % tolerance
+    assert m.tick(5.5) is None and m.state == RESUMING  # ready to arm: not reported yet
+    m.on_ready(True)
+    assert [d.accept(6.0 + i / 10).kind for i in range(3)] == [v.SET_MODE, v.ARM, v.TAKEOFF]
+    req = m.tick(7.0)
+    assert req.kind == v.SET_MISSION_CURRENT and req.args == (4,)
+    m.on_ack(req.kind, v.ACCEPTED, 7.1)
+    req = m.tick(7.2)
+    assert req.kind == v.SET_MODE and req.args == ("AUTO",)
+    m.on_ack(req.kind, v.ACCEPTED, 7.3)
     assert m.state == IDLE and m.counters.completed == 1 and m.last_outcome == "completed"
     texts = " | ".join(e.text for e in m.events)
-    assert "CHARGED" in texts and "completed" in texts
+    assert "CHARGED" in texts and "mission item 4" in texts and "landed at a charging site" in texts
 
 
 def test_ack_timeout_retries_then_fails():
-    m = machine()
+    m = Drive().m
     m.request(10.0, 0.0)
-    sends = [m.tick(t / 10) for t in range(0, 100)]
-    sent = [c for c in sends if c is not None]
-    assert [c.attempt for c in sent] == [1, 2, 3]  # one per ack_timeout, bounded
+    sent = [r for r in (m.tick(t / 10) for t in range(100)) if r is not None]
+    assert [r.attempt for r in sent] == [1, 2, 3]  # one per ack_timeout, bounded
     assert m.state == IDLE and m.counters.failed == 1 and "no ACK after 3 attempts" in m.last_outcome
     assert m.counters.resends == 2
 
 
-@pytest.mark.parametrize("result", [mav.RESULT_DENIED, mav.RESULT_FAILED, mav.RESULT_UNSUPPORTED, mav.RESULT_CANCELLED])
-def test_refusal_is_final(result):
-    m = machine()
+@pytest.mark.parametrize("reply", [v.DENIED, v.FAILED, v.UNSUPPORTED, v.CANCELLED])
+def test_refusal_is_final(reply):
+    m = Drive().m
     m.request(10.0, 0.0)
     m.tick(0.0)
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, result, 0.1)
-    assert m.state == IDLE and m.counters.failed == 1 and mav.result_name(result) in m.last_outcome
+    m.on_ack(v.RETURN_TO_LAUNCH, reply, 0.1)
+    assert m.state == IDLE and m.counters.failed == 1 and reply in m.last_outcome
     assert all(m.tick(t) is None for t in (1.0, 5.0, 50.0))  # not retried
 
 
 def test_temporarily_rejected_and_in_progress():
-    m = machine()
+    m = Drive().m
     m.request(10.0, 0.0)
     m.tick(0.0)
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_TEMPORARILY_REJECTED, 0.1)
+    m.on_ack(v.RETURN_TO_LAUNCH, v.TEMPORARILY_REJECTED, 0.1)
     assert m.tick(0.5) is None  # retry_delay 0.5 from 0.1
     assert m.tick(0.7).attempt == 2
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_IN_PROGRESS, 0.8)
+    m.on_ack(v.RETURN_TO_LAUNCH, v.IN_PROGRESS, 0.8)
     assert m.tick(1.7) is None  # IN_PROGRESS restarted the ACK timer
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_ACCEPTED, 1.75)
+    m.on_ack(v.RETURN_TO_LAUNCH, v.ACCEPTED, 1.75)
     assert m.state == LANDING
 
 
-def test_requests_during_a_cycle_are_ignored():
-    m = machine()
-    assert m.request(10.0, 0.0)
+def test_commands_are_screened_and_counted():
+    """Finding 5: NaN/inf/negative counted, tiny ignored, huge clipped, one cycle at a time, a cool-down."""
+    d = Drive(cooldown=30.0, min_charge=1.0)
+    m, r = d.m, d.m.counters.requests
+    for bad in (math.nan, math.inf, -math.inf, -3.0):
+        started, note, level = m.request(bad, 0.0)
+        assert not started and level == "warn" and "not a finite charge" in note
+    assert r.invalid == 4
+    assert m.request(0.0, 0.0) == (False, "", "")  # "keep flying": not counted at all
+    assert not m.request(1e-6, 0.0)[0] and r.below_minimum == 1
+    started, note, level = m.request(1e9, 0.0)
+    assert started and r.clipped == 1 and level == "warn" and m.target == 100.0  # 30 % + the 70 % room
     for t in range(5):
-        assert not m.request(40.0, 0.1 * t)
-    assert m.counters.started == 1 and m.counters.ignored_requests == 5 and m.target == 40.0
-    assert not m.request(0.0, 1.0) and not m.request(float("nan"), 1.0) and not m.request(-3.0, 1.0)
-    assert m.counters.ignored_requests == 5  # zero / invalid commands are not requests at all
+        assert not m.request(40.0, 0.1 * t)[0]
+    assert r.busy == 5 and m.counters.started == 1
+    d.accept(1.0)
+    d.land(2.0)
+    d.accept(2.1)
+    m.on_battery(99.0, "OK", 2.2)
+    m.tick(2.2)
+    assert m.state == IDLE and m.counters.completed == 1
+    assert not m.request(40.0, 3.0)[0] and r.cooldown == 1  # just after a cycle
+    m.on_battery(99.5, "OK", 40.0)
+    assert not m.request(40.0, 40.0)[0] and r.below_minimum == 2  # 0.5 % room: not worth a landing
+    m.on_battery(50.0, "OK", 40.0)
+    assert m.request(40.0, 40.0)[0] and m.counters.started == 2
+    assert r.ignored == r.busy + r.cooldown + r.below_minimum + r.failsafe == 8
+
+
+def test_failsafe_refuses_requests_and_a_flying_cycle_yields():
+    """Finding 1: a critical battery (or a CRITICAL system state) wins; the bridge only observes."""
+    d = Drive()
+    m = d.m
+    m.on_battery(15.0, "CRITICAL", 0.0)
+    m.on_heartbeat(hb(True, "LAND", "CRITICAL"), 0.0)
+    started, note, _ = m.request(40.0, 0.0)
+    assert not started and "failsafe" in note and m.counters.requests.failsafe == 1
+    assert m.tick(0.1) is None and m.state == IDLE
+    # the failsafe starts while the bridge's return is on its way: the cycle yields, no command after
+    d = Drive()
+    m = d.m
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    m.on_battery(25.0, "OK", 1.0)
+    m.on_heartbeat(hb(True, "LAND", "CRITICAL"), 1.0)  # ArduPilot: any latched failsafe reads CRITICAL
+    assert m.tick(1.1) is None and m.state == IDLE and m.counters.yielded == 1
+    assert "yielded in LANDING" in m.last_outcome and "system CRITICAL" in m.last_outcome
+    # LOW alone is a warning: a cycle may start
+    d = Drive()
+    d.m.on_battery(22.0, "LOW", 0.0)
+    assert d.m.failsafe.level == "warn" and d.m.request(40.0, 0.0)[0]
+
+
+def test_landing_away_from_a_site_waits_for_the_operator():
+    """Finding 2: a LAND 180 m out is not a charging site."""
+    d = Drive(return_method="land", decision_timeout=50.0)
+    m = d.m
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(3.0, where=AWAY)
+    assert m.tick(3.2) is None and m.state == HELD and m.counters.held == 1
+    assert "away from any charging site" in m.events[-1].text and "m from home" in m.site_text
+    assert all(m.tick(t) is None for t in (4.0, 20.0))  # no BATTERY_RESET: it waits
+    assert m.decide(True, 21.0) == "decision taken: charge here"
+    assert m.tick(21.1).kind == v.BATTERY_RESET
+    # an abort ends the cycle; a decision with nothing pending is refused
+    d = Drive(return_method="land")
+    d.m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(3.0, where=AWAY)
+    d.m.tick(3.1)
+    d.m.decide(False, 4.0)
+    d.m.tick(4.1)
+    assert d.m.state == IDLE and "aborted by the operator" in d.m.last_outcome
+    assert d.m.decide(True, 5.0).startswith("no decision pending")
+    # and no decision in time fails the cycle, leaving the vehicle where it is
+    d = Drive(return_method="land", decision_timeout=5.0)
+    d.m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(3.0, where=AWAY)
+    d.m.tick(3.1)
+    d.m.tick(9.0)
+    assert d.m.state == IDLE and "timed out after 5 s waiting: operator decision" in d.m.last_outcome
+
+
+def test_pads_and_radius():
+    sites = SiteCheck(radius=10.0, home_is_site=False, pads=parse_pads(["-35.363262,149.167237"]))
+    assert sites.check(AWAY, HOME)[0] and not sites.check(HOME, HOME)[0]
+    assert not SiteCheck().check(None, HOME)[0] and not SiteCheck().check(AWAY, None)[0]
+    assert 175 < distance_m(HOME, AWAY) < 185
+    with pytest.raises(ValueError, match="not 'lat,lon'"):
+        parse_pads(["12.5"])
+    with pytest.raises(ValueError, match="no charging site"):
+        SiteCheck(home_is_site=False)
+
+
+def test_a_reboot_is_never_a_landing():
+    """Finding 2: after a reboot during the return, the first (disarmed) heartbeat is not a landing."""
+    d = Drive()
+    m = d.m
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.sample(1.0)
+    m.on_heartbeat(hb(False, "STABILIZE"), 2.0)  # the rebooted autopilot's first HEARTBEAT
+    m.on_boot_ms(1500.0, 2.1)  # time_boot_ms went back: a new boot
+    assert m.tick(2.2) is None and m.state == HELD and m.counters.reboots_in_cycle == 1
+    assert "rebooted during LANDING" in m.hold_reason and m.boot.reboots == 1
+    assert all(m.tick(t) is None for t in (3.0, 10.0))  # no BATTERY_RESET
+    m.decide(True, 11.0)
+    assert m.tick(11.1).kind == v.BATTERY_RESET
+
+
+def test_arm_waits_for_ready_then_retries_with_backoff():
+    """Finding 3 (and the SITL ARM FAILED of finding 2): pre-arm, then a doubling backoff, bounded."""
+    d = Drive(resume="takeoff", arm_attempts=3, retry_delay=2.0, ready_timeout=100.0)
+    m = d.m
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(1.0)
+    d.accept(1.1)
+    m.on_battery(70.0, "OK", 1.2)
+    m.on_ready(False)
+    assert m.tick(1.3) is None and m.state == RESUMING
+    assert all(m.tick(t) is None for t in (5.0, 30.0))  # pre-arm checks fail: nothing sent
+    m.on_ready(True)
+    d.accept(31.0)  # GUIDED
+    req = m.tick(31.1)
+    assert req.kind == v.ARM
+    m.on_ack(v.ARM, v.FAILED, 31.2)
+    assert m.tick(33.0) is None and m.tick(33.3).kind == v.ARM  # after 2 s
+    m.on_ack(v.ARM, v.FAILED, 33.4)
+    assert m.tick(37.0) is None and m.tick(37.5).kind == v.ARM  # after 4 s
+    m.on_ack(v.ARM, v.FAILED, 37.6)
+    assert m.state == IDLE and "ARM FAILED" in m.last_outcome  # 3 rounds in all
+
+
+def test_analog_monitor_battery_swap_is_a_reboot_while_charging():
+    """Finding 4: with wait, the reading rises only after a swap (a new boot reads full)."""
+    d = Drive(charge_method="wait", charge_timeout=100.0)
+    m = d.m
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(1.0)
+    assert m.tick(1.1) is None and m.state == CHARGING
+    m.on_battery(30.0, "OK", 20.0)  # on the pad, the analog gauge does not move
+    assert m.tick(20.0) is None and m.state == CHARGING
+    m.on_boot_ms(800.0, 30.0)  # the pack swapped: a new boot
+    assert m.state == CHARGING and math.isnan(m.level)
+    m.on_battery(100.0, "OK", 32.0)
+    m.tick(32.0)
+    assert m.state == IDLE and m.counters.completed == 1
+
+
+def test_external_charge_needs_a_confirmation_or_times_out():
+    d = Drive(charge_method="external", charge_timeout=20.0)
+    m = d.m
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(1.0)
+    assert m.tick(1.1) is None and m.state == CHARGING
+    m.on_battery(100.0, "OK", 2.0)  # a rising gauge alone is not the confirmation
+    assert m.tick(2.0) is None and m.state == CHARGING
+    assert m.confirm_charged(3.0) == "charge confirmed"
+    m.tick(3.1)
+    assert m.state == IDLE and m.counters.completed == 1
+    d = Drive(charge_method="external", charge_timeout=20.0)
+    d.m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(1.0)
+    d.m.tick(1.1)
+    d.m.tick(22.0)
+    assert d.m.state == IDLE and "timed out after 20 s waiting: charge confirmed" in d.m.last_outcome
 
 
 def test_unexpected_ack_is_counted():
-    m = machine()
-    m.on_ack(mav.CMD_NAV_LAND, mav.RESULT_ACCEPTED, 0.0)
+    m = Drive().m
+    m.on_ack(v.LAND, v.ACCEPTED, 0.0)
     m.request(10.0, 0.0)
     m.tick(0.0)
-    m.on_ack(mav.CMD_NAV_LAND, mav.RESULT_ACCEPTED, 0.1)
+    m.on_ack(v.LAND, v.ACCEPTED, 0.1)
     assert m.state == RETURNING and m.counters.unexpected_acks == 2
 
 
 def test_wait_timeouts():
-    m = machine()
-    m.request(10.0, 0.0)
-    m.tick(0.0)
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_ACCEPTED, 0.0)
-    m.tick(29.0)
-    assert m.state == LANDING
-    m.tick(30.5)
-    assert m.state == IDLE and "timed out after 30 s" in m.last_outcome
+    d = Drive()
+    d.m.request(10.0, 0.0)
+    d.accept(0.0)
+    d.m.tick(29.0)
+    assert d.m.state == LANDING
+    d.m.tick(30.5)
+    assert d.m.state == IDLE and "timed out after 30 s" in d.m.last_outcome
 
 
 def test_link_loss_freezes_timers_and_resends_once_back():
-    m = machine()
+    d = Drive()
+    m = d.m
     m.request(10.0, 0.0)
     m.tick(0.0)
     m.on_link(False, 0.5)
     assert all(m.tick(t) is None for t in (1.0, 10.0, 100.0))  # nothing sent, no retries burnt
     assert m.state == RETURNING
     m.on_link(True, 100.0)
-    cmd = m.tick(100.0)
-    assert cmd.command == mav.CMD_NAV_RETURN_TO_LAUNCH and cmd.attempt == 2
-    m.on_ack(cmd.command, mav.RESULT_ACCEPTED, 100.1)
+    req = m.tick(100.0)
+    assert req.kind == v.RETURN_TO_LAUNCH and req.attempt == 2
+    m.on_ack(req.kind, v.ACCEPTED, 100.1)
     m.on_link(False, 101.0)
     m.on_link(True, 200.0)
     m.tick(200.0)
@@ -136,47 +337,30 @@ def test_link_loss_freezes_timers_and_resends_once_back():
 
 
 def test_effect_in_heartbeat_counts_as_ack():
-    m = machine(return_method="mode", return_mode="LAND")
-    m.request(10.0, 0.0)
-    cmd = m.tick(0.0)
-    assert cmd.command == mav.CMD_DO_SET_MODE and cmd.params[1] == 9.0
-    m.on_heartbeat(hb(True, "LAND"), 0.5)  # the ACK got lost, the mode is set
-    assert m.tick(1.1) is None and m.state == LANDING
+    d = Drive(return_method="mode", return_mode="LAND")
+    d.m.request(10.0, 0.0)
+    req = d.m.tick(0.0)
+    assert req.kind == v.SET_MODE and req.args == ("LAND",)
+    d.m.on_heartbeat(hb(True, "LAND"), 0.5)  # the ACK got lost, the mode is set
+    assert d.m.tick(1.1) is None and d.m.state == LANDING
 
 
-def test_charging_pad_waits_for_reading():
-    m = machine(charge_method="wait")
-    m.request(40.0, 0.0)
-    m.tick(0.0)
-    m.on_ack(mav.CMD_NAV_RETURN_TO_LAUNCH, mav.RESULT_ACCEPTED, 0.1)
-    m.on_heartbeat(hb(False), 1.0)
-    assert m.tick(1.0) is None and m.state == CHARGING  # no command: the pad charges
-    m.on_level(50.0, 3.0)
-    assert m.tick(3.0) is None and m.state == CHARGING
-    m.on_level(69.0, 6.0)
-    m.tick(6.0)
-    assert m.state == IDLE and m.counters.completed == 1
-
-
-def test_unknown_level_targets_full_and_px4_modes():
-    m = RechargeCycle(CycleConfig(return_method="mode", return_mode="AUTO.RTL"))
-    m.on_heartbeat(hb(True, autopilot=mav.MAV_AUTOPILOT_PX4), 0.0)
+def test_unknown_level_targets_full():
+    m = RechargeCycle(CycleConfig())
+    m.on_heartbeat(hb(True, "MISSION", autopilot=v.PX4), 0.0)
     m.request(20.0, 0.0)
     assert m.target == 100.0
-    cmd = m.tick(0.0)
-    assert cmd.params[:3] == (1.0, 4.0, 5.0)
-
-
-def test_bad_mode_fails_cleanly():
-    m = machine(return_method="mode", return_mode="WARP")
-    m.request(10.0, 0.0)
-    assert m.tick(0.0) is None and m.state == IDLE and "unknown ArduCopter mode" in m.last_outcome
 
 
 def test_config_validation():
     with pytest.raises(ValueError, match="return_method"):
         CycleConfig(return_method="teleport")
+    with pytest.raises(ValueError, match="charge_method"):
+        CycleConfig(charge_method="battery_reset")
     with pytest.raises(ValueError, match="ack_timeout"):
         CycleConfig(ack_timeout=0)
     with pytest.raises(ValueError, match="max_attempts"):
         CycleConfig(max_attempts=0)
+    with pytest.raises(ValueError, match="min_charge"):
+        CycleConfig(min_charge=0)
+    assert CycleConfig().charge_method == "external"  # the safe default for a real vehicle

@@ -4,15 +4,17 @@ Run one per drone in the drone's namespace:
 
     ros2 run drone_energy mavlink_bridge --ros-args -r __ns:=/drone_0 -p connection:=tcp:127.0.0.1:5760
 
-Topics (relative to the namespace):
-    battery_state    sensor_msgs/BatteryState  out: the autopilot's battery (one per step period)
-    recharge_cmd     std_msgs/Float32          in: % points to add; > 0 starts a recharge cycle
-    recharge_state   std_msgs/String           out (latched): IDLE, RETURNING, LANDING, CHARGING, RESUMING
-    /diagnostics     diagnostic_msgs/DiagnosticArray  out: link, telemetry and cycle status, 1 Hz
+Topics and services (relative to the namespace):
+    battery_state         sensor_msgs/BatteryState  out: the autopilot's battery (one per step period)
+    recharge_cmd          std_msgs/Float32          in: % points to add; > 0 may start a recharge cycle
+    recharge_state        std_msgs/String           out (latched): IDLE, RETURNING, LANDING, HELD, CHARGING, RESUMING
+    charge_site_decision  std_srvs/SetBool          in HELD: true = charge where it landed, false = abort
+    charge_confirm        std_srvs/Trigger          charge_method external: the pad or operator confirms the charge
+    /diagnostics          diagnostic_msgs/DiagnosticArray  out: link, autopilot failsafe, cycle, 1 Hz
 
-The conversions live in msg_adapters.mavlink, the cycle in
-msg_adapters.recharge_cycle, the connection in nodes.mavlink_link; this node
-wires them to ROS.
+The MAVLink conversions live in msg_adapters (mavlink, mavlink_vehicle), the
+cycle and its rules in drone_energy.autopilot, the connection in
+nodes.mavlink_link; this node wires them to ROS.
 """
 
 from __future__ import annotations
@@ -22,22 +24,27 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, String
+from std_srvs.srv import SetBool, Trigger
 
+from drone_energy.autopilot import vehicle as v
+from drone_energy.autopilot.recharge_cycle import CycleConfig, Event, RechargeCycle
+from drone_energy.autopilot.site import SiteCheck, parse_pads
+from drone_energy.autopilot.streams import StreamRequests
 from drone_energy.nodes import run_node
+from drone_energy.nodes.mavlink_diagnostics import diagnostic_status
 from drone_energy.nodes.mavlink_link import UP, MavlinkLink
 from msg_adapters import mavlink as mav
+from msg_adapters import mavlink_vehicle as mv
 from msg_adapters.mavlink_ros import to_battery_state
 from msg_adapters.mavlink_wire import load_signing_key
-from msg_adapters.recharge_cycle import CycleConfig, Event, RechargeCycle
-from msg_adapters.stream_requests import StreamRequests
 
-#: name -> (default, description). Every setting is a declared ROS parameter.
+#: name -> (default, description). Every setting is a declared ROS parameter; this table is the one place.
 PARAMETERS: dict[str, tuple[Any, str]] = {
     "connection": (
         "tcp:127.0.0.1:5760",
@@ -47,11 +54,15 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "source_system": (1, "our MAVLink system id (an onboard computer shares the autopilot's)"),
     "source_component": (191, "our MAVLink component id (191: MAV_COMP_ID_ONBOARD_COMPUTER)"),
     "target_system": (0, "the autopilot's system id; 0: the first autopilot HEARTBEAT heard"),
+    "vehicle": ("arducopter", "mode map of the autopilot: arducopter, arduplane or px4 (pymavlink's maps); every "
+                "configured mode is checked against it at start"),
+    "simulator": (False, "the autopilot is a simulator (SITL, the emulator): charge_method reset is meant for it"),
     "heartbeat_period": (1.0, "s between our HEARTBEATs"),
     "link_timeout": (3.0, "s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, "
                      "UDP keeps listening)"),
     "reconnect_period": (1.0, "s between attempts to open the connection"),
-    "telemetry_rate": (2.0, "Hz requested for BATTERY_STATUS and SYS_STATUS (SET_MESSAGE_INTERVAL)"),
+    "telemetry_rate": (2.0, "Hz requested for BATTERY_STATUS, SYS_STATUS, GLOBAL_POSITION_INT, MISSION_CURRENT and "
+                       "HOME_POSITION (SET_MESSAGE_INTERVAL)"),
     "telemetry_timeout": (5.0, "s without battery telemetry on an up link before the streams are requested again"),
     "battery_id": (0, "BATTERY_STATUS id to use; -1: any"),
     "capacity_ah": (0.0, "pack capacity in Ah, for BatteryState.charge and capacity; 0: unknown"),
@@ -63,24 +74,57 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
                              "that counts steps by messages)"),
     "signing_key_file": ("", "MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing"),
     "signing_link_id": (1, "MAVLink 2 signing link id"),
+    "min_charge": (1.0, "% points: a smaller recharge_cmd (or less room to full) is ignored and counted"),
+    "cooldown": (60.0, "s after a completed cycle during which recharge_cmd is ignored and counted"),
     "return_method": ("rtl", "how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE return_mode)"),
-    "return_mode": ("RTL", "mode for return_method=mode (ArduCopter name, or PX4 AUTO.RTL / AUTO.LAND)"),
-    "charge_method": ("battery_reset", "battery_reset (MAV_CMD_BATTERY_RESET, SITL) or wait (a real pad: wait for the reading)"),
+    "return_mode": ("RTL", "mode for return_method=mode (a name of the vehicle's map, e.g. SMART_RTL; PX4 RTL)"),
+    "site_radius": (15.0, "m: charging happens only this close to home (home_is_site) or to a charging pad"),
+    "home_is_site": (True, "the autopilot's home (HOME_POSITION) is a charging site"),
+    "charging_pads": ("", "more charging sites, 'lat,lon;lat,lon' in degrees; empty: none"),
+    "decision_timeout": (600.0, "s to wait in HELD for charge_site_decision before the cycle fails"),
+    "charge_method": ("external", "external (charge_confirm from a pad or an operator), wait (the autopilot's gauge "
+                      "rises; an ArduPilot analog monitor only after a battery swap, i.e. a reboot), or reset "
+                      "(MAV_CMD_BATTERY_RESET: simulators only)"),
     "battery_mask": (1, "BATTERY_RESET param1: bit i resets battery i"),
     "charge_tolerance": (2.0, "% points below the target that count as charged"),
-    "resume": ("none", "after charging: none, or takeoff (resume_mode, arm, NAV_TAKEOFF)"),
-    "resume_mode": ("GUIDED", "mode set before arming to resume"),
+    "resume": ("none", "after charging: none, or takeoff (ready to arm, resume_mode, arm, NAV_TAKEOFF, mission item)"),
+    "resume_mode": ("GUIDED", "mode set before arming to resume (PX4: LOITER)"),
     "takeoff_altitude": (10.0, "m, NAV_TAKEOFF param7"),
-    "after_takeoff_mode": ("", "mode set after takeoff (e.g. AUTO to go on with a mission); empty: none"),
+    "after_takeoff_mode": ("", "mode set after takeoff (e.g. AUTO to go on with the mission); empty: none"),
+    "mission_mode": ("", "the mode that flies the mission; empty: AUTO (ArduPilot) or MISSION (PX4)"),
+    "resume_mission": (True, "before after_takeoff_mode = mission_mode, set the mission item the cycle interrupted "
+                       "(MAV_CMD_DO_SET_MISSION_CURRENT)"),
+    "ready_timeout": (120.0, "s to wait for the autopilot's pre-arm checks (SYS_STATUS) before arming"),
+    "arm_attempts": (5, "ARM rounds after FAILED / TEMPORARILY_REJECTED, with a doubling backoff from retry_delay"),
+    "backoff_max": (30.0, "s, the longest ARM backoff"),
     "ack_timeout": (1.5, "s to wait for a COMMAND_ACK before re-sending"),
     "max_attempts": (3, "sends of one command in all before the cycle fails"),
-    "retry_delay": (1.0, "s before re-sending a TEMPORARILY_REJECTED command"),
-    "land_timeout": (300.0, "s from the return ACK until HEARTBEAT shows disarmed"),
-    "charge_timeout": (3600.0, "s to wait for a charged reading"),
+    "retry_delay": (1.0, "s before re-sending a TEMPORARILY_REJECTED command; the first ARM backoff"),
+    "land_timeout": (300.0, "s from the return ACK until landed and disarmed"),
+    "charge_timeout": (3600.0, "s to wait for the charge (a reading or a confirmation)"),
     "poll_period": (0.02, "s between link polls"),
 }
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_STREAMS = ("BATTERY_STATUS", "SYS_STATUS", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "HOME_POSITION")
+
+
+def cycle_config(p: dict[str, Any]) -> CycleConfig:
+    """The cycle's configuration from the parameters; every mode checked against the vehicle's map (ValueError)."""
+    vehicle = p["vehicle"]
+    mv.canonical_mode(vehicle, "RTL")  # an unknown vehicle fails here, in one line
+    p = dict(p, mission_mode=p["mission_mode"] or ("MISSION" if vehicle == "px4" else "AUTO"))
+    sites = SiteCheck(radius=p["site_radius"], home_is_site=p["home_is_site"],
+                      pads=parse_pads(p["charging_pads"].split(";")))
+    keys = [k for k in CycleConfig.__dataclass_fields__ if k in p]
+    config = CycleConfig(**{k: p[k] for k in keys}, sites=sites)
+    modes = {}
+    for name, mode in config.modes().items():
+        try:
+            modes[name] = mv.canonical_mode(vehicle, mode)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+    return CycleConfig(**{**{k: getattr(config, k) for k in CycleConfig.__dataclass_fields__}, **modes})
 
 
 class MavlinkBridge(Node):
@@ -88,8 +132,7 @@ class MavlinkBridge(Node):
         super().__init__("mavlink_bridge")
         p = {name: self._declare(name, default, text) for name, (default, text) in PARAMETERS.items()}
         self.p = p
-        cycle_keys = [k for k in CycleConfig.__dataclass_fields__ if k in p]
-        self.cycle = RechargeCycle(CycleConfig(**{k: p[k] for k in cycle_keys}), on_event=self._on_event)
+        self.cycle = RechargeCycle(cycle_config(p), on_event=self._on_event)
         key = load_signing_key(p["signing_key_file"]) if p["signing_key_file"] else None
         self.link = MavlinkLink(
             p["connection"],
@@ -110,24 +153,34 @@ class MavlinkBridge(Node):
         self.period_reading: mav.BatteryReading | None = None
         self.published = 0
         self.unknown_published = 0
-        self.requests_ignored_logged = 0
         self.last_telemetry = -math.inf
         self.last_stream_request = -math.inf
+        self.reboots_seen = 0
         self.cycle_state = ""
         self.callback_errors = 0
+        self.invalid_logged = 0
+        self.mismatch = ""
+        self.warnings: list[str] = []
+        if p["charge_method"] == "reset" and not p["simulator"]:
+            self.warnings.append("charge_method reset on a vehicle not marked as a simulator: BATTERY_RESET rewrites "
+                                 "the gauge and clears the failsafe latch without adding energy")
+        for text in self.warnings:
+            self.get_logger().warn(text)
 
         self.pub_battery = self.create_publisher(BatteryState, "battery_state", 10)
         self.pub_state = self.create_publisher(String, "recharge_state", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Float32, "recharge_cmd", self._on_recharge_cmd, 10)
+        self.create_service(SetBool, "charge_site_decision", self._on_decision)
+        self.create_service(Trigger, "charge_confirm", self._on_confirm)
         self.create_timer(p["poll_period"], self._poll)
         self.create_timer(1.0, self._publish_diagnostics)
         if p["step_period"] > 0:
             self.create_timer(p["step_period"], self._on_step)
         self._publish_state()
         self.get_logger().info(
-            f"bridging {p['connection']}: return {p['return_method']}, charge {p['charge_method']}, resume {p['resume']}, "
-            f"step period {p['step_period']} s, signing {'on' if key else 'off'}"
+            f"bridging {p['connection']} ({p['vehicle']}): return {p['return_method']}, charge {p['charge_method']}, "
+            f"resume {p['resume']}, step period {p['step_period']} s, signing {'on' if key else 'off'}"
         )
 
     def destroy_node(self) -> None:
@@ -147,6 +200,9 @@ class MavlinkBridge(Node):
                 self._on_link_state(new_state, now)
             for msg in msgs:
                 self._handle(msg, now)
+            if self.cycle.boot.reboots != self.reboots_seen:
+                self.reboots_seen = self.cycle.boot.reboots
+                self._request_streams(now)  # a rebooted autopilot forgot the intervals
             self._keep_streams(now)
             self._send(self.streams.tick(now))
             self._send(self.cycle.tick(now))
@@ -164,7 +220,7 @@ class MavlinkBridge(Node):
 
     def _request_streams(self, now: float) -> None:
         rate = self.p["telemetry_rate"]
-        self.streams.request({mav.MSG_ID_BATTERY_STATUS: rate, mav.MSG_ID_SYS_STATUS: rate})
+        self.streams.request({name: rate for name in _STREAMS})
         self.last_stream_request = now
 
     def _keep_streams(self, now: float) -> None:
@@ -173,15 +229,26 @@ class MavlinkBridge(Node):
         if self.link.up and now - max(self.last_telemetry, self.last_stream_request) > timeout:
             self._request_streams(now)
 
-    def _send(self, command) -> None:
-        if command is not None:
-            self.link.send_command_long(command.command, command.params, confirmation=command.attempt - 1)
+    def _send(self, request: v.Request | None) -> None:
+        if request is None:
+            return
+        vehicle = self.p["vehicle"]
+        try:
+            command, params = mv.encode(request, vehicle)
+        except ValueError as exc:  # configured modes are checked at start; this is a bug, said once per send
+            self.get_logger().error(f"{request.label}: {exc}")
+            return
+        self.link.send_command_long(command, params, confirmation=request.attempt - 1)
 
     def _handle(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
+        ms = mv.boot_ms(msg)
+        if math.isfinite(ms):
+            self.cycle.on_boot_ms(ms, now)
         if kind == "HEARTBEAT":
-            hb = mav.from_heartbeat(msg)
+            hb = mv.heartbeat(msg)
             if hb is not None:
+                self._check_vehicle(hb)
                 self.cycle.on_heartbeat(hb, now)
         elif kind == "BATTERY_STATUS":
             want = self.p["battery_id"]
@@ -190,16 +257,36 @@ class MavlinkBridge(Node):
                 self._on_reading(now, "BATTERY_STATUS")
         elif kind == "SYS_STATUS":
             self.sys_status = (now, mav.from_sys_status(msg))
+            self.cycle.on_ready(mv.prearm_ready(msg))
             self._on_reading(now, "SYS_STATUS")
+        elif kind in ("GLOBAL_POSITION_INT", "HOME_POSITION"):
+            where = mv.position(msg)
+            if where is not None:
+                (self.cycle.on_position if kind == "GLOBAL_POSITION_INT" else self.cycle.on_home)(where)
+        elif kind == "MISSION_CURRENT":
+            seq = mv.mission_seq(msg)
+            if seq is not None:
+                self.cycle.on_mission_current(seq)
+        elif kind == "STATUSTEXT":
+            severity, text = mv.statustext(msg)
+            self.cycle.on_statustext(severity, text, now)
+            self.get_logger().info(f"autopilot: {text}")
         elif kind == "COMMAND_ACK":
             target = getattr(msg, "target_system", 0)
             if target not in (0, self.p["source_system"]):
                 return  # an ACK for another client (a GCS) of the autopilot
-            command, result = int(getattr(msg, "command", -1)), int(getattr(msg, "result", -1))
-            if command == mav.CMD_SET_MESSAGE_INTERVAL:
-                self.streams.on_ack(result, now)
+            kind_of, reply = mv.ack_kind(getattr(msg, "command", None)), mv.reply_name(getattr(msg, "result", None))
+            if kind_of == v.MESSAGE_INTERVAL:
+                self.streams.on_ack(reply, now)
             else:
-                self.cycle.on_ack(command, result, now)
+                self.cycle.on_ack(kind_of, reply, now)
+
+    def _check_vehicle(self, hb: v.Heartbeat) -> None:
+        expected = mv.vehicle_of(hb.autopilot)
+        configured = "px4" if self.p["vehicle"] == "px4" else "arducopter"
+        if expected != configured and not self.mismatch:
+            self.mismatch = f"the autopilot is {hb.autopilot}, but vehicle is {self.p['vehicle']}: its mode names are wrong"
+            self.get_logger().error(self.mismatch)
 
     def _fresh(self, entry: tuple[float, mav.BatteryReading] | None, now: float) -> mav.BatteryReading | None:
         if entry is None or now - entry[0] > self.p["telemetry_timeout"]:
@@ -214,7 +301,7 @@ class MavlinkBridge(Node):
         reading = mav.merge(bs, self._fresh(self.sys_status, now))
         if reading is None:
             return
-        self.cycle.on_level(reading.percent, now)
+        self.cycle.on_battery(reading.percent, reading.charge_state or None, now)
         if self.p["step_period"] > 0:
             if reading.present or self.period_reading is None:
                 self.period_reading = reading if reading.present else None
@@ -242,14 +329,26 @@ class MavlinkBridge(Node):
 
     def _on_recharge_cmd(self, msg: Float32) -> None:
         now = time.monotonic()
-        add = float(msg.data)
-        if not math.isfinite(add) or add <= 0:
-            return
-        if self.cycle.request(add, now):
+        started, note, level = self.cycle.request(float(msg.data), now)
+        if started:
             self._send(self.cycle.tick(now))
-        else:
-            self.get_logger().debug(f"recharge_cmd {add:.2f} ignored: cycle in {self.cycle.state}")
+        if note and level == "warn":
+            self.invalid_logged += 1
+            if self.invalid_logged <= 5 or self.invalid_logged % 100 == 0:  # a stream of bad commands, not a flood
+                self.get_logger().warn(f"{note} ({self.invalid_logged} so far)")
+        elif note:
+            self.get_logger().debug(note)
         self._publish_state()
+
+    def _on_decision(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        text = self.cycle.decide(bool(request.data), time.monotonic())
+        response.success, response.message = text.startswith("decision taken"), text
+        return response
+
+    def _on_confirm(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        text = self.cycle.confirm_charged(time.monotonic())
+        response.success, response.message = text == "charge confirmed", text
+        return response
 
     def _on_event(self, event: Event) -> None:
         # One call site per severity: rclpy refuses to change the severity of a call site.
@@ -267,59 +366,8 @@ class MavlinkBridge(Node):
             self.cycle_state = state
             self.pub_state.publish(String(data=state))
 
-    # ------------------------------------------------------------------ diagnostics
-
     def _publish_diagnostics(self) -> None:
-        now = time.monotonic()
-        link, cycle, c = self.link, self.cycle, self.cycle.counters
-        bad_sig, unsigned = link.signing_rejects
-        if not link.up:
-            level, text = DiagnosticStatus.ERROR, f"link {link.state}: {link.last_error or 'no autopilot heartbeat'}"
-        elif cycle.last_outcome.startswith("failed"):
-            level, text = DiagnosticStatus.ERROR, f"last recharge cycle {cycle.last_outcome}"
-        elif now - self.last_telemetry > self.p["telemetry_timeout"]:
-            level, text = DiagnosticStatus.WARN, "link up, no battery telemetry"
-        else:
-            level, text = DiagnosticStatus.OK, f"link up, cycle {cycle.state}"
-        values = {
-            "connection": self.p["connection"],
-            "link_state": link.state,
-            "autopilot": f"{link.target_system}/{link.target_component}",
-            "heartbeat_age_s": f"{now - link.last_heartbeat:.2f}",
-            "link_losses": link.counters.link_losses,
-            "connects": link.counters.connects,
-            "connect_failures": link.counters.connect_failures,
-            "messages": link.counters.messages,
-            "heartbeats": link.counters.heartbeats,
-            "foreign": link.counters.foreign,
-            "bad_data": link.counters.bad_data,
-            "link_errors": link.counters.errors,
-            "bad_signature": bad_sig,
-            "unsigned_rejected": unsigned,
-            "streams_accepted": ",".join(str(i) for i in sorted(self.streams.accepted)),
-            "streams_refused": ",".join(f"{i}:{w}" for i, w in sorted(self.streams.refused.items())),
-            "battery_published": self.published,
-            "battery_unknown_published": self.unknown_published,
-            "autopilot_level_pct": f"{cycle.level:.1f}",
-            "cycle_state": cycle.state,
-            "cycle_target_pct": f"{cycle.target:.1f}",
-            "cycles_started": c.started,
-            "cycles_completed": c.completed,
-            "cycles_failed": c.failed,
-            "recharge_cmd_ignored": c.ignored_requests,
-            "commands_sent": c.commands_sent,
-            "command_resends": c.resends,
-            "unexpected_acks": c.unexpected_acks,
-            "last_outcome": cycle.last_outcome,
-            "callback_errors": self.callback_errors,
-        }
-        status = DiagnosticStatus(
-            level=level,
-            name=f"{self.get_namespace().rstrip('/')}/mavlink_bridge",
-            message=text,
-            hardware_id=self.p["connection"],
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
-        )
+        status = diagnostic_status(self, time.monotonic())
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(array)

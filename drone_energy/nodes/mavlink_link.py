@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from msg_adapters import mavlink as mav
+from msg_adapters import mavlink_vehicle
 from msg_adapters.mavlink_wire import mavlink2, mavutil, setup_signing, signing_counts
 
 
@@ -116,9 +116,10 @@ class MavlinkLink:
 
     def send_command_long(self, command: int, params: tuple[float, ...], confirmation: int = 0) -> bool:
         p = tuple(float(v) for v in params[:7]) + (0.0,) * (7 - min(7, len(params)))
-        return self._send(
-            lambda m: m.command_long_send(self.target_system, self.target_component, command, confirmation & 0xFF, *p)
-        )
+        return self._send(lambda m: m.send(m.command_long_encode(
+            target_system=self.target_system, target_component=self.target_component, command=command,
+            confirmation=confirmation & 0xFF, param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4],
+            param6=p[5], param7=p[6])))
 
     def close(self) -> None:
         self._close()
@@ -239,14 +240,14 @@ class MavlinkLink:
                     or getattr(msg, "system_status", None) not in _STATES):
                 self.counters.bad_data += 1
                 return False
-            hb = mav.from_heartbeat(msg)
+            hb = mavlink_vehicle.heartbeat(msg)
             if hb is None:
                 return False  # a GCS or another onboard computer
             if self.target_system == 0 and self.want_target_system in (0, src_system):
                 self.target_system, self.target_component = src_system, src_component
                 self.log(f"autopilot found: system {src_system}, component {src_component}")
             if (src_system, src_component) == (self.target_system, self.target_component):
-                kind_of = (hb.autopilot, hb.vehicle_type)
+                kind_of = (msg.autopilot, msg.type)
                 if self._autopilot_kind is None:
                     self._autopilot_kind = kind_of
                 elif kind_of != self._autopilot_kind:
@@ -283,9 +284,9 @@ class MavlinkLink:
         if self._conn is None or now < self._next_heartbeat:
             return
         self._next_heartbeat = now + self.heartbeat_period
-        self._send(
-            lambda m: m.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, 4)  # 4: ACTIVE
-        )
+        self._send(lambda m: m.send(m.heartbeat_encode(
+            type=mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, autopilot=mavlink2.MAV_AUTOPILOT_INVALID, base_mode=0,
+            custom_mode=0, system_status=mavlink2.MAV_STATE_ACTIVE)))
 
     def _send(self, fn: Callable[[Any], None]) -> bool:
         if self._conn is None:
