@@ -52,8 +52,8 @@
     site_radius: 15.0
     # the autopilot's home (HOME_POSITION) is a charging site
     home_is_site: true
-    # more charging sites, 'lat,lon;lat,lon' in degrees; empty: none
-    charging_pads: ''
+    # more charging sites, each 'lat,lon' in degrees; [''] (the default): none
+    charging_pads: ['']
     # s to wait in HELD for charge_site_decision before the cycle fails
     decision_timeout: 600.0
     # external (charge_confirm from a pad or an operator), wait (the autopilot's gauge rises; an ArduPilot analog monitor only after a battery swap, i.e. a reboot), or reset (MAV_CMD_BATTERY_RESET: simulators only)

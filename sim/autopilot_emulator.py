@@ -46,7 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from drone_energy.model import FULL, ModelParams, load_params
+from drone_energy.config import load_params
+from drone_energy.model import FULL, ModelParams
 from msg_adapters.mavlink_vehicle import command_name, reply_name
 from msg_adapters.mavlink_wire import load_signing_key, mavlink2, setup_signing, signing_counts
 from sim.emulated_copter import MODE, Copter

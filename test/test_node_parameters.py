@@ -12,15 +12,15 @@ from drone_energy.nodes.mavlink_bridge import PARAMETERS as BRIDGE
 from sim.sim_node import PARAMETERS as SIM_PARAMETERS
 
 REPO = Path(__file__).resolve().parent.parent
-BRIDGE_PARAMETERS = tuple((name, default, text) for name, (default, text) in BRIDGE.items())
+BRIDGE_PARAMETERS = BRIDGE
 
 
 @pytest.mark.parametrize(("params", "file"), [(BELIEF_PARAMETERS, "belief_node.yaml"), (SIM_PARAMETERS, "sim_node.yaml"),
                                               (BRIDGE_PARAMETERS, "mavlink_bridge.yaml")])
 def test_params_file_mirrors_the_declared_parameters(params, file):
     doc = yaml.safe_load((REPO / "config" / file).read_text())
-    assert doc["/**"]["ros__parameters"] == {name: default for name, default, _ in params}
+    assert doc["/**"]["ros__parameters"] == {q.name: q.default for q in params}
     readme = (REPO / "README.md").read_text()
     section = readme[readme.index("## ROS 2 runtime"):]
-    for name, _, description in params:
-        assert description and f"| `{name}` |" in section, name
+    for q in params:
+        assert q.description and f"| `{q.name}` |" in section, q.name

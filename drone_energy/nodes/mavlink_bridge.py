@@ -25,7 +25,6 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import BatteryState
@@ -33,77 +32,95 @@ from std_msgs.msg import Float32, String
 from std_srvs.srv import SetBool, Trigger
 
 from drone_energy.autopilot import vehicle as v
-from drone_energy.autopilot.recharge_cycle import CycleConfig, Event, RechargeCycle
+from drone_energy.autopilot.recharge_cycle import (
+    CHARGE_METHODS,
+    RESUME_METHODS,
+    RETURN_METHODS,
+    CycleConfig,
+    Event,
+    RechargeCycle,
+)
 from drone_energy.autopilot.site import SiteCheck, parse_pads
 from drone_energy.autopilot.streams import StreamRequests
-from drone_energy.nodes import run_node
 from drone_energy.nodes.mavlink_diagnostics import diagnostic_status
 from drone_energy.nodes.mavlink_link import UP, MavlinkLink
+from drone_energy.nodes.recipe import Check, Param, at_least, declare_parameters, non_negative, one_of, positive, run_node
 from msg_adapters import mavlink as mav
 from msg_adapters import mavlink_vehicle as mv
 from msg_adapters.mavlink_ros import to_battery_state
 from msg_adapters.mavlink_wire import load_signing_key
 
-#: name -> (default, description). Every setting is a declared ROS parameter; this table is the one place.
-PARAMETERS: dict[str, tuple[Any, str]] = {
-    "connection": (
-        "tcp:127.0.0.1:5760",
-        "pymavlink connection: tcp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, or a serial device",
-    ),
-    "baud": (115200, "serial baud rate (serial devices only)"),
-    "source_system": (1, "our MAVLink system id (an onboard computer shares the autopilot's)"),
-    "source_component": (191, "our MAVLink component id (191: MAV_COMP_ID_ONBOARD_COMPUTER)"),
-    "target_system": (0, "the autopilot's system id; 0: the first autopilot HEARTBEAT heard"),
-    "vehicle": ("arducopter", "mode map of the autopilot: arducopter, arduplane or px4 (pymavlink's maps); every "
-                "configured mode is checked against it at start"),
-    "simulator": (False, "the autopilot is a simulator (SITL, the emulator): charge_method reset is meant for it"),
-    "heartbeat_period": (1.0, "s between our HEARTBEATs"),
-    "link_timeout": (3.0, "s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, "
-                     "UDP keeps listening)"),
-    "reconnect_period": (1.0, "s between attempts to open the connection"),
-    "telemetry_rate": (2.0, "Hz requested for BATTERY_STATUS, SYS_STATUS, GLOBAL_POSITION_INT, MISSION_CURRENT and "
-                       "HOME_POSITION (SET_MESSAGE_INTERVAL)"),
-    "telemetry_timeout": (5.0, "s without battery telemetry on an up link before the streams are requested again"),
-    "battery_id": (0, "BATTERY_STATUS id to use; -1: any"),
-    "capacity_ah": (0.0, "pack capacity in Ah, for BatteryState.charge and capacity; 0: unknown"),
-    "frame_id": ("", "BatteryState header.frame_id"),
-    "step_period": (1.0, "s of wall time per model step (set the belief_node's step_period to the same): battery_state is "
-                    "published once per period, from the first battery message on, with the latest known reading of "
-                    "the period (an all-NaN message if none); 0: publish every battery message"),
-    "publish_during_cycle": (True, "publish battery_state during a recharge cycle too (false: pause it, for a consumer "
-                             "that counts steps by messages)"),
-    "signing_key_file": ("", "MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing"),
-    "signing_link_id": (1, "MAVLink 2 signing link id"),
-    "min_charge": (1.0, "% points: a smaller recharge_cmd (or less room to full) is ignored and counted"),
-    "cooldown": (60.0, "s after a completed cycle during which recharge_cmd is ignored and counted"),
-    "return_method": ("rtl", "how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE return_mode)"),
-    "return_mode": ("RTL", "mode for return_method=mode (a name of the vehicle's map, e.g. SMART_RTL; PX4 RTL)"),
-    "site_radius": (15.0, "m: charging happens only this close to home (home_is_site) or to a charging pad"),
-    "home_is_site": (True, "the autopilot's home (HOME_POSITION) is a charging site"),
-    "charging_pads": ("", "more charging sites, 'lat,lon;lat,lon' in degrees; empty: none"),
-    "decision_timeout": (600.0, "s to wait in HELD for charge_site_decision before the cycle fails"),
-    "charge_method": ("external", "external (charge_confirm from a pad or an operator), wait (the autopilot's gauge "
-                      "rises; an ArduPilot analog monitor only after a battery swap, i.e. a reboot), or reset "
-                      "(MAV_CMD_BATTERY_RESET: simulators only)"),
-    "battery_mask": (1, "BATTERY_RESET param1: bit i resets battery i"),
-    "charge_tolerance": (2.0, "% points below the target that count as charged"),
-    "resume": ("none", "after charging: none, or takeoff (ready to arm, resume_mode, arm, NAV_TAKEOFF, mission item)"),
-    "resume_mode": ("GUIDED", "mode set before arming to resume (PX4: LOITER)"),
-    "takeoff_altitude": (10.0, "m, NAV_TAKEOFF param7"),
-    "after_takeoff_mode": ("", "mode set after takeoff (e.g. AUTO to go on with the mission); empty: none"),
-    "mission_mode": ("", "the mode that flies the mission; empty: AUTO (ArduPilot) or MISSION (PX4)"),
-    "resume_mission": (True, "before after_takeoff_mode = mission_mode, set the mission item the cycle interrupted "
-                       "(MAV_CMD_DO_SET_MISSION_CURRENT)"),
-    "ready_timeout": (120.0, "s to wait for the autopilot's pre-arm checks (SYS_STATUS) before arming"),
-    "arm_attempts": (5, "ARM rounds after FAILED / TEMPORARILY_REJECTED, with a doubling backoff from retry_delay"),
-    "backoff_max": (30.0, "s, the longest ARM backoff"),
-    "ack_timeout": (1.5, "s to wait for a COMMAND_ACK before re-sending"),
-    "max_attempts": (3, "sends of one command in all before the cycle fails"),
-    "retry_delay": (1.0, "s before re-sending a TEMPORARILY_REJECTED command; the first ARM backoff"),
-    "land_timeout": (300.0, "s from the return ACK until landed and disarmed"),
-    "charge_timeout": (3600.0, "s to wait for the charge (a reading or a confirmation)"),
-    "poll_period": (0.02, "s between link polls"),
-}
+
+def between(low: float, high: float) -> Check:
+    return lambda v: None if low <= v <= high else f"must lie in [{low:g}, {high:g}]"
+
+
+byte_id = between(1, 255)
+
+#: Every setting is a declared, read-only ROS parameter (drone_energy.nodes.recipe); this table is the one place.
+PARAMETERS: tuple[Param, ...] = (
+    Param("connection", "tcp:127.0.0.1:5760", "pymavlink connection: tcp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, or a "
+          "serial device"),
+    Param("baud", 115200, "serial baud rate (serial devices only)", positive),
+    Param("source_system", 1, "our MAVLink system id (an onboard computer shares the autopilot's)", byte_id),
+    Param("source_component", 191, "our MAVLink component id (191: MAV_COMP_ID_ONBOARD_COMPUTER)", byte_id),
+    Param("target_system", 0, "the autopilot's system id; 0: the first autopilot HEARTBEAT heard", between(0, 255)),
+    Param("vehicle", "arducopter", "mode map of the autopilot: arducopter, arduplane or px4 (pymavlink's maps); "
+          "every configured mode is checked against it at start", one_of(*mv.VEHICLES)),
+    Param("simulator", False, "the autopilot is a simulator (SITL, the emulator): charge_method reset is meant for it"),
+    Param("heartbeat_period", 1.0, "s between our HEARTBEATs", positive),
+    Param("link_timeout", 3.0, "s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial "
+          "are reopened, UDP keeps listening)", positive),
+    Param("reconnect_period", 1.0, "s between attempts to open the connection", positive),
+    Param("telemetry_rate", 2.0, "Hz requested for BATTERY_STATUS, SYS_STATUS, GLOBAL_POSITION_INT, "
+          "MISSION_CURRENT and HOME_POSITION (SET_MESSAGE_INTERVAL)", positive),
+    Param("telemetry_timeout", 5.0, "s without battery telemetry on an up link before the streams are requested again", positive),
+    Param("battery_id", 0, "BATTERY_STATUS id to use; -1: any", between(-1, 255)),
+    Param("capacity_ah", 0.0, "pack capacity in Ah, for BatteryState.charge and capacity; 0: unknown", non_negative),
+    Param("frame_id", "", "BatteryState header.frame_id"),
+    Param("step_period", 1.0, "s of wall time per model step (set the belief_node's step_period to the same): "
+          "battery_state is published once per period, from the first battery message on, "
+          "with the latest known reading of the period (an all-NaN message if none); 0: "
+          "publish every battery message", non_negative),
+    Param("publish_during_cycle", True, "publish battery_state during a recharge cycle too (false: pause it, for a "
+          "consumer that counts steps by messages)"),
+    Param("signing_key_file", "", "MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing"),
+    Param("signing_link_id", 1, "MAVLink 2 signing link id", between(0, 255)),
+    Param("min_charge", 1.0, "% points: a smaller recharge_cmd (or less room to full) is ignored and counted",
+          between(0.001, 100)),
+    Param("cooldown", 60.0, "s after a completed cycle during which recharge_cmd is ignored and counted", non_negative),
+    Param("return_method", "rtl", "how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE "
+          "return_mode)", one_of(*RETURN_METHODS)),
+    Param("return_mode", "RTL", "mode for return_method=mode (a name of the vehicle's map, e.g. SMART_RTL; PX4 RTL)"),
+    Param("site_radius", 15.0, "m: charging happens only this close to home (home_is_site) or to a charging pad", positive),
+    Param("home_is_site", True, "the autopilot's home (HOME_POSITION) is a charging site"),
+    Param("charging_pads", [""], "more charging sites, each 'lat,lon' in degrees; [''] (the default): none"),
+    Param("decision_timeout", 600.0, "s to wait in HELD for charge_site_decision before the cycle fails", positive),
+    Param("charge_method", "external", "external (charge_confirm from a pad or an operator), wait (the autopilot's gauge"
+          " rises; an ArduPilot analog monitor only after a battery swap, i.e. a reboot), "
+          "or reset (MAV_CMD_BATTERY_RESET: simulators only)", one_of(*CHARGE_METHODS)),
+    Param("battery_mask", 1, "BATTERY_RESET param1: bit i resets battery i", non_negative),
+    Param("charge_tolerance", 2.0, "% points below the target that count as charged", between(0, 99.999)),
+    Param("resume", "none", "after charging: none, or takeoff (ready to arm, resume_mode, arm, NAV_TAKEOFF, "
+          "mission item)", one_of(*RESUME_METHODS)),
+    Param("resume_mode", "GUIDED", "mode set before arming to resume (PX4: LOITER)"),
+    Param("takeoff_altitude", 10.0, "m, NAV_TAKEOFF param7", positive),
+    Param("after_takeoff_mode", "", "mode set after takeoff (e.g. AUTO to go on with the mission); empty: none"),
+    Param("mission_mode", "", "the mode that flies the mission; empty: AUTO (ArduPilot) or MISSION (PX4)"),
+    Param("resume_mission", True, "before after_takeoff_mode = mission_mode, set the mission item the cycle "
+          "interrupted (MAV_CMD_DO_SET_MISSION_CURRENT)"),
+    Param("ready_timeout", 120.0, "s to wait for the autopilot's pre-arm checks (SYS_STATUS) before arming", positive),
+    Param("arm_attempts", 5, "ARM rounds after FAILED / TEMPORARILY_REJECTED, with a doubling backoff from "
+          "retry_delay", at_least(1)),
+    Param("backoff_max", 30.0, "s, the longest ARM backoff", positive),
+    Param("ack_timeout", 1.5, "s to wait for a COMMAND_ACK before re-sending", positive),
+    Param("max_attempts", 3, "sends of one command in all before the cycle fails", at_least(1)),
+    Param("retry_delay", 1.0, "s before re-sending a TEMPORARILY_REJECTED command; the first ARM backoff", positive),
+    Param("land_timeout", 300.0, "s from the return ACK until landed and disarmed", positive),
+    Param("charge_timeout", 3600.0, "s to wait for the charge (a reading or a confirmation)", positive),
+    Param("poll_period", 0.02, "s between link polls", positive),
+)
+
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 _STREAMS = ("BATTERY_STATUS", "SYS_STATUS", "GLOBAL_POSITION_INT", "MISSION_CURRENT", "HOME_POSITION")
@@ -114,8 +131,7 @@ def cycle_config(p: dict[str, Any]) -> CycleConfig:
     vehicle = p["vehicle"]
     mv.canonical_mode(vehicle, "RTL")  # an unknown vehicle fails here, in one line
     p = dict(p, mission_mode=p["mission_mode"] or ("MISSION" if vehicle == "px4" else "AUTO"))
-    sites = SiteCheck(radius=p["site_radius"], home_is_site=p["home_is_site"],
-                      pads=parse_pads(p["charging_pads"].split(";")))
+    sites = SiteCheck(radius=p["site_radius"], home_is_site=p["home_is_site"], pads=parse_pads(p["charging_pads"]))
     keys = [k for k in CycleConfig.__dataclass_fields__ if k in p]
     config = CycleConfig(**{k: p[k] for k in keys}, sites=sites)
     modes = {}
@@ -130,7 +146,7 @@ def cycle_config(p: dict[str, Any]) -> CycleConfig:
 class MavlinkBridge(Node):
     def __init__(self) -> None:
         super().__init__("mavlink_bridge")
-        p = {name: self._declare(name, default, text) for name, (default, text) in PARAMETERS.items()}
+        p = declare_parameters(self, PARAMETERS)
         self.p = p
         self.cycle = RechargeCycle(cycle_config(p), on_event=self._on_event)
         key = load_signing_key(p["signing_key_file"]) if p["signing_key_file"] else None
@@ -186,9 +202,6 @@ class MavlinkBridge(Node):
     def destroy_node(self) -> None:
         self.link.close()
         super().destroy_node()
-
-    def _declare(self, name: str, default: Any, text: str) -> Any:
-        return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
 
     # ------------------------------------------------------------------ link
 
@@ -374,7 +387,7 @@ class MavlinkBridge(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(MavlinkBridge, "mavlink_bridge", argv)
+    return run_node(MavlinkBridge, "mavlink_bridge", argv, PARAMETERS, __doc__)
 
 
 if __name__ == "__main__":
