@@ -221,7 +221,9 @@ class Supervisor:
     # ------------------------------------------------------------------ start
 
     def start(self, name: str, argv: list[str], env: Mapping[str, str] | None = None,
-              cwd: str | Path | None = None) -> Child:
+              cwd: str | Path | None = None, pass_fds: Iterable[int] = ()) -> Child:
+        """Start `argv` with exactly `env` (None: this process's), its output in the child's log;
+        `pass_fds` stay open in the child (e.g. a socketpair end)."""
         if any(c.name == name and c.alive() for c in self.children):
             raise ValueError(f"a child named {name!r} is already running")
         log_path = self.log_dir / f"{re.sub(r'[^A-Za-z0-9_.-]', '_', name)}.log"
@@ -229,7 +231,7 @@ class Supervisor:
         try:
             popen = subprocess.Popen(
                 argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                env=dict(env) if env is not None else None, cwd=cwd,
+                env=dict(env) if env is not None else None, cwd=cwd, pass_fds=tuple(pass_fds),
                 start_new_session=True, preexec_fn=_die_with_parent,  # noqa: PLW1509 - only prctl
             )
         finally:

@@ -69,12 +69,8 @@ def run(args: argparse.Namespace) -> int:
         progress=None if args.json else (lambda msg: print(f"swarm: {msg}", file=sys.stderr, flush=True)),
     )
     with terminate_raises():
-        result = run_swarm(opts)
-    s = result.summary
-    if args.json:
-        print(json.dumps(s))
-    else:
-        print(format_table(s))
-    if s.get("interrupted"):
+        s = run_swarm(opts)
+    print(json.dumps(s.to_dict()) if args.json else format_table(s))
+    if s.interrupted:
         return 130
-    return 0 if result.ok else 1
+    return 0 if s.ok else 1

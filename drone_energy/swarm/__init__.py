@@ -1,0 +1,31 @@
+"""Launch-free swarm runner: a sim_node, N belief_nodes, a recorder_node and a monitor as OS processes.
+
+One run (`run_swarm`, swarm/runner.py):
+1. claim a free ROS_DOMAIN_ID (drone_energy.domain), localhost discovery, or a
+   Fast DDS discovery server for more than `SERVER_ABOVE` participants;
+2. solve the policy once (for `dp`) into the run directory, so every node
+   loads the very same table;
+3. start the belief processes (one per drone, or `group` drones per process
+   on a shared executor), the recorder and the monitor (swarm/children.py,
+   swarm/monitor.py), each with its environment given explicitly; wait until
+   the ROS graph shows every endpoint (publisher and subscriber counts), never
+   a fixed sleep; then start the sim_node, which runs the lockstep mission and
+   writes its per-drone costs; fault injection (swarm/faults.py) acts on the
+   decisions as the monitor reports them;
+4. tear everything down through the Supervisor (staggered SIGINT, SIGKILL,
+   /dev/shm clean-up) on success, failure, timeout, Ctrl-C or SIGTERM;
+5. check (swarm/verify.py): replay every drone's recorded readings through
+   `onboard.DroneController` (the decisions must be identical), and run the
+   offline evaluator `evaluate.simulate` on the same seed's draws (every
+   decision and every drone's cost must equal the mission's);
+6. report (swarm/report.py): a typed `SwarmSummary`, its JSON and the table.
+
+Only swarm/monitor.py imports rclpy, and it runs as a child process.
+"""
+
+from drone_energy.swarm.options import PREFIX, RECORDED, SERVER_ABOVE, START_STAMP, Fault, SwarmOptions, groups
+from drone_energy.swarm.report import SwarmSummary, format_table
+from drone_energy.swarm.runner import bag_counts, run_swarm
+
+__all__ = ["PREFIX", "RECORDED", "SERVER_ABOVE", "START_STAMP", "Fault", "SwarmOptions", "SwarmSummary", "bag_counts",
+           "format_table", "groups", "run_swarm"]

@@ -1,0 +1,84 @@
+"""What a swarm run is asked to do (`SwarmOptions`, `Fault`), checked up front, and its shape (groups,
+participants, discovery). No ROS."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from drone_energy.errors import ConfigError
+
+PREFIX = "/drone_"
+#: Stamp (s) of step 0 in lockstep: fixed, so a restarted node knows which step a reading is for.
+START_STAMP = 1000.0
+#: Fast DDS localhost discovery finds about 32 participants; above this many, use a discovery server.
+SERVER_ABOVE = 30
+RECORDED = ("battery_state", "recharge_cmd", "belief", "true_level")
+
+
+@dataclass
+class Fault:
+    """Fault injection: SIGKILL drone `drone`'s process once it has decided step `step`."""
+
+    drone: int
+    step: int
+    restart: bool = False  # start it again from its last published belief
+    target: str = "drone"  # or "recorder" (SIGKILL the recorder at that step)
+
+
+@dataclass
+class SwarmOptions:
+    drones: int = 10
+    policy: str = "dp"
+    seed: int = 0
+    steps: int = 0  # 0: the model horizon
+    mode: str = "lockstep"  # or "free"
+    rate: float = 10.0  # free mode: steps per second
+    group: int = 1  # drones per belief process
+    discovery: str = "auto"  # auto, localhost or server
+    record_dir: str | None = None  # bag directory (None: no recorder)
+    config: str | None = None
+    timeout: float = 900.0  # seconds for start-up plus mission
+    step_timeout: float = 60.0  # lockstep: seconds before the sim gives up on a drone for a step
+    silence_steps: int = 5
+    run_dir: str | None = None  # logs, table, results (default: a temporary directory)
+    baseline: str | None = None  # a policy evaluated offline on the same draws, for comparison
+    faults: list[Fault] = field(default_factory=list)
+    progress: Callable[[str], None] | None = None
+
+
+def groups(n: int, size: int) -> list[tuple[int, int]]:
+    """(first drone, count) of each belief process."""
+    return [(first, min(size, n - first)) for first in range(0, n, size)]
+
+
+def participants(opts: SwarmOptions) -> int:
+    """DDS participants of a run: belief processes, sim, recorder, monitor."""
+    return len(groups(opts.drones, opts.group)) + 2 + (1 if opts.record_dir else 0)
+
+
+def use_server(opts: SwarmOptions) -> bool:
+    if opts.discovery not in ("auto", "localhost", "server"):
+        raise ConfigError(f"discovery must be auto, localhost or server (got {opts.discovery!r})")
+    return opts.discovery == "server" or (opts.discovery == "auto" and participants(opts) > SERVER_ABOVE)
+
+
+def validate(opts: SwarmOptions) -> None:
+    """Every option problem as a one-line ConfigError, before anything starts."""
+    if opts.drones < 1:
+        raise ConfigError(f"--drones must be >= 1 (got {opts.drones})")
+    if opts.group < 1:
+        raise ConfigError(f"--group must be >= 1 (got {opts.group})")
+    if opts.mode not in ("lockstep", "free"):
+        raise ConfigError(f"--mode must be lockstep or free (got {opts.mode!r})")
+    if opts.mode == "free" and not opts.rate > 0:
+        raise ConfigError(f"--rate must be > 0 (got {opts.rate})")
+    if opts.record_dir and Path(opts.record_dir).exists() and (
+            not Path(opts.record_dir).is_dir() or any(Path(opts.record_dir).iterdir())):
+        raise ConfigError(f"--record-dir {opts.record_dir}: exists and is not an empty directory (bags are never overwritten)")
+    for f in opts.faults:
+        if f.target == "drone" and not 0 <= f.drone < opts.drones:
+            raise ConfigError(f"fault: drone {f.drone} out of range 0..{opts.drones - 1}")
+        if f.restart and (opts.group != 1 or opts.mode != "lockstep"):
+            raise ConfigError("a restart needs one process per drone (--group 1) and lockstep mode")

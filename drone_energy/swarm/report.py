@@ -1,0 +1,165 @@
+"""A swarm run's result as types (`SwarmSummary` and its parts), its JSON layout and the printed table."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from drone_energy.swarm.children import Restart
+
+
+@dataclass
+class DroneResult:
+    """One drone: its ROS mission against the offline evaluator and the replay."""
+
+    drone: int
+    cost: float  # discounted, as the sim_node charged it
+    offline_cost: float  # evaluate.simulate on the same draws
+    decisions_match: bool  # every decision equals the offline one
+    replay_match: bool  # the recorded readings through a fresh DroneController give the same decisions
+    cost_match: bool
+    recharges: int
+    stragglers: int  # steps the sim waited for this drone in vain (lockstep) or got its decision late (free)
+    decisions_received: int
+    failures: int
+    baseline_cost: float | None = None
+    first_missing_step: int | None = None
+    first_mismatch_step: int | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.decisions_match and self.replay_match and self.cost_match
+
+
+@dataclass
+class BaselineResult:
+    policy: str
+    total_cost: float
+    mean_cost: float
+
+
+@dataclass
+class Verification:
+    """The offline check of a finished mission (`swarm.verify.verify`)."""
+
+    decisions_match: bool
+    mismatched_drones: list[int]
+    total_cost: float
+    offline_total_cost: float
+    mean_cost: float
+    offline_mean_cost: float
+    stragglers: int
+    per_drone: list[DroneResult]
+    baseline: BaselineResult | None
+    mission_record: str  # the mission.json written for `drone-energy figures`
+
+
+#: Keys of the JSON summary that are left out while they have no value (as the runner never reached them).
+_OPTIONAL = {"discovery_server", "graph_seconds", "sim_ready_seconds", "mission_seconds", "bag_wait_seconds",
+             "bag_recovered", "bag_messages", "interrupted"}
+
+
+@dataclass
+class SwarmSummary:
+    """Everything `drone-energy swarm` reports; `to_dict()` is its JSON (`--json`, run_dir/summary.json)."""
+
+    drones: int
+    seed: int
+    steps: int
+    policy: str
+    mode: str
+    group: int
+    belief_processes: int
+    participants: int
+    discovery: str  # "server" or "localhost"
+    domain_id: int
+    run_dir: str
+    bag: str | None
+    model_hash: str
+    discovery_server: str | None = None  # host:port
+    graph_seconds: float | None = None  # start of the nodes to a complete ROS graph
+    sim_ready_seconds: float | None = None  # sim start to its first reading
+    mission_seconds: float | None = None
+    restarts: list[Restart] = field(default_factory=list)
+    bag_wait_seconds: float | None = None
+    fault_killed: list[str] = field(default_factory=list)
+    teardown_seconds: float = 0.0
+    teardown_sigkilled: list[str] = field(default_factory=list)
+    shm_files_removed: int = 0
+    processes: dict[str, Any] = field(default_factory=dict)  # swarm.children.process_stats
+    bag_recovered: list[str] | None = None
+    bag_messages: dict[str, int] | None = None
+    interrupted: str | None = None
+    check: Verification | None = None  # None: the mission did not finish far enough to be checked
+    wall_seconds: float = 0.0
+    errors: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON layout: these fields with the check's flattened in (decisions_match, total_cost, ...)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "check" or (f.name in _OPTIONAL and value is None):
+                continue
+            if f.name == "wall_seconds" and self.check is not None:
+                out.update(_check_dict(self.check))
+            out[f.name] = [asdict(r) for r in value] if f.name == "restarts" else value
+        if self.check is None:
+            out.update({"decisions_match": False, "total_cost": None, "offline_total_cost": None})
+        out["ok"] = self.ok
+        return out
+
+
+def _check_dict(v: Verification) -> dict[str, Any]:
+    d = asdict(v)
+    d["per_drone"] = [{k: x for k, x in asdict(r).items()
+                       if x is not None or k not in ("baseline_cost", "first_missing_step", "first_mismatch_step")}
+                      for r in v.per_drone]
+    if v.baseline is None:
+        del d["baseline"]
+    return d
+
+
+def format_table(s: SwarmSummary) -> str:
+    """The per-drone and total table printed by `drone-energy swarm`."""
+    lines = []
+    check = s.check
+    base = check.baseline if check else None
+    head = f"{'drone':>5} {'cost (ROS)':>12} {'offline':>12} {'match':>6} {'recharges':>9} {'stragglers':>10}"
+    if base:
+        head += f" {base.policy + ' (offline)':>20}"
+    lines.append(head)
+    for r in check.per_drone if check else []:
+        line = (f"{r.drone:>5} {r.cost:>12.4f} {r.offline_cost:>12.4f} {'yes' if r.ok else 'NO':>6} {r.recharges:>9} "
+                f"{r.stragglers:>10}")
+        if base:
+            line += f" {r.baseline_cost:>20.4f}"
+        lines.append(line)
+    if check is not None:
+        total = (f"{'total':>5} {check.total_cost:>12.4f} {check.offline_total_cost:>12.4f} "
+                 f"{'yes' if check.decisions_match else 'NO':>6}")
+        if base:
+            total += " " * 28 + f"{base.total_cost:>20.4f}"
+        lines.append(total)
+        lines.append(f"{'mean':>5} {check.mean_cost:>12.4f} {check.offline_mean_cost:>12.4f}"
+                     + (" " * 35 + f"{base.mean_cost:>20.4f}" if base else ""))
+    t = [f"wall {s.wall_seconds:.1f} s"]
+    for value, label in ((s.graph_seconds, "graph"), (s.sim_ready_seconds, "sim ready"),
+                         (s.mission_seconds, "mission"), (s.teardown_seconds, "teardown")):
+        if value is not None:
+            t.append(f"{label} {value:.1f} s")
+    lines.append(f"{s.drones} drones, {s.belief_processes} belief process(es), {s.discovery} discovery, "
+                 f"domain {s.domain_id}: " + ", ".join(t))
+    p = s.processes
+    if p:
+        lines.append(f"CPU {p['total_cpu_seconds']:.1f} s in children (belief {p['belief_cpu_seconds']:.1f} s), "
+                     f"peak RSS {p['total_peak_rss_mib']:.0f} MiB, PSS {p['total_peak_pss_mib']:.0f} MiB")
+    if s.bag:
+        lines.append(f"bag: {s.bag}")
+    for e in s.errors:
+        lines.append(f"FAILED: {e}")
+    return "\n".join(lines)

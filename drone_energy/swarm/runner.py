@@ -1,0 +1,227 @@
+"""One swarm run, start to report (`run_swarm`): the orchestration of swarm/'s parts. No ROS import:
+ROS lives in the children, the monitor among them."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from drone_energy import bag
+from drone_energy.config import load_file
+from drone_energy.domain import claim_domain
+from drone_energy.errors import ConfigError
+from drone_energy.policies import TablePolicy, policy_from_spec
+from drone_energy.solver import solve_exact
+from drone_energy.supervisor import Child, Supervisor, Terminated, start_discovery_server
+from drone_energy.swarm.children import (
+    child_env,
+    process_stats,
+    restart,
+    start_belief,
+    start_recorder,
+    start_sim,
+    stop_order,
+)
+from drone_energy.swarm.faults import FaultInjector
+from drone_energy.swarm.monitor_link import MonitorLink
+from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
+from drone_energy.swarm.report import SwarmSummary
+from drone_energy.swarm.verify import verify
+
+
+def run_swarm(opts: SwarmOptions) -> SwarmSummary:
+    """Run one mission; always tears down every child process."""
+    validate(opts)
+    say = opts.progress or (lambda msg: None)
+    t0 = time.monotonic()
+    params, solver_options = load_file(opts.config)
+    steps = opts.steps or params.horizon
+    run_dir = Path(opts.run_dir) if opts.run_dir else Path(tempfile.mkdtemp(prefix="drone_energy_swarm_"))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    node_policy = opts.policy
+    if opts.policy == "dp":  # solved once, so every node loads the very same table
+        table = run_dir / "policy_dp.json"
+        TablePolicy.from_solution(solve_exact(params, **solver_options), name="dp").save(table)
+        node_policy = str(table)
+    policy = policy_from_spec(node_policy, params, solver_options)
+    server = use_server(opts)
+    domain, domain_claim = claim_domain()
+    sup = Supervisor(run_dir / "logs")
+    monitor: MonitorLink | None = None
+    s = SwarmSummary(
+        drones=opts.drones, seed=opts.seed, steps=steps, policy=opts.policy, mode=opts.mode, group=opts.group,
+        belief_processes=len(groups(opts.drones, opts.group)), participants=participants(opts),
+        discovery="server" if server else "localhost", domain_id=domain, run_dir=str(run_dir), bag=opts.record_dir,
+        model_hash=params.hash())
+    sim_result: dict | None = None
+    try:
+        address = None
+        if server:
+            _, address = start_discovery_server(sup)
+            s.discovery_server = address
+        # Every child gets its environment explicitly; this process's own stays as it is.
+        env = child_env(os.environ, domain, address)
+        # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
+        # endpoints (matched counts): super clients in discovery-server mode.
+        graph_env = child_env(os.environ, domain, address, super_client=True)
+        common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps}
+        if opts.mode == "lockstep":
+            # Stamps start at START_STAMP (long past): the wall-clock watchdog must stay off.
+            common["miss_after"] = 0.0
+        launched = time.monotonic()
+        crash = {f.drone: f.step for f in opts.faults if f.target == "drone"}
+        belief_children = []
+        for first, count in groups(opts.drones, opts.group):
+            steps_ = [crash[i] for i in range(first, first + count) if i in crash]
+            belief_children.append(start_belief(sup, first, count, common, env, opts.group,
+                                                min(steps_) if steps_ else None))
+        drone_child = {i: c for c, (first, count) in zip(belief_children, groups(opts.drones, opts.group), strict=True)
+                       for i in range(first, first + count)}
+        recorder = start_recorder(sup, opts.record_dir, graph_env) if opts.record_dir else None
+        rec = 1 if recorder else 0
+        want = {"belief": (1, 1 + rec), "battery_state": (0, 2 + rec)}
+        if recorder:
+            want.update({"recharge_cmd": (1, 1), "true_level": (0, 2)})
+        monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
+        say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
+            f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
+        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else []),
+                        say)
+        s.graph_seconds = time.monotonic() - launched
+        monitor.drop_announcers()
+        sim_started = time.monotonic()
+        sim = start_sim(sup, opts, steps, run_dir, graph_env)
+        say(f"graph complete after {s.graph_seconds:.1f} s; sim_node started")
+        injector = FaultInjector(opts.faults, drone_child, recorder, say)
+        monitor.on_decision = injector.on_decision
+        while sim.alive():
+            if time.monotonic() > t0 + opts.timeout:
+                raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
+            sup.sample()
+            for f in injector.crashed():
+                if f.restart:
+                    s.restarts.append(restart(sup, monitor, f.drone, f.step, common, env, sim))
+                    say(f"drone {f.drone} restarted from its belief at step {s.restarts[-1].restored_step - 1}")
+            time.sleep(0.05)
+        injector.crashed()  # a victim that died on the last step
+        for c in injector.killed:
+            c.killed = True
+        if monitor.first_reading_at is not None:
+            s.sim_ready_seconds = monitor.first_reading_at - sim_started
+            s.mission_seconds = time.monotonic() - monitor.first_reading_at
+        sim_result = _sim_result(sim, run_dir, s.errors)
+        if sim_result:
+            # Every drone's last decision and true level arrive with the sim's last step; wait for them.
+            lost = {i for i, c in drone_child.items() if c in injector.killed} - {r.drone for r in s.restarts}
+            alive = [i for i in range(opts.drones) if i not in lost]
+            try:
+                sup.wait_until(lambda: all(len(monitor.truth[i]) >= steps for i in range(opts.drones))
+                               and all(monitor.decided(i, steps - 1) for i in alive), 10.0, "the last messages")
+            except TimeoutError:
+                pass  # the check below names what is missing
+        if recorder is not None and recorder.alive() and sim_result:
+            s.bag_wait_seconds = _wait_for_bag(sup, Path(opts.record_dir), opts.drones, steps, recorder)
+        s.fault_killed = [c.name for c in injector.killed]
+        for c in sup.children:
+            if c is not sim and not c.alive() and c not in injector.killed and c.popen.returncode != 0:
+                s.errors.append(f"{c.name} exited with code {c.popen.returncode} during the mission: {c.log_tail(5)}")
+    except KeyboardInterrupt:
+        s.interrupted = "interrupted (Ctrl-C)"
+    except Terminated as exc:
+        s.interrupted = f"terminated ({exc})"
+    except (TimeoutError, RuntimeError, OSError, ConfigError) as exc:  # every failure ends in the same teardown
+        s.errors.append(str(exc))
+    finally:
+        sup.sample()
+        if monitor is not None:
+            monitor.close()
+        stop = sup.stop_all(order=stop_order(sup))
+        domain_claim.close()
+    s.teardown_seconds, s.teardown_sigkilled, s.shm_files_removed = stop.seconds, stop.killed, len(stop.shm_removed)
+    s.processes = process_stats(sup)
+    if opts.record_dir and Path(opts.record_dir).is_dir():
+        s.bag_recovered, s.bag_messages = _finish_bag(Path(opts.record_dir), opts.drones, s.errors)
+    if s.interrupted:
+        s.errors.append(s.interrupted)
+    if monitor is not None and sim_result is not None:
+        s.check = verify(opts, params, policy, steps, monitor, sim_result, run_dir)
+        if not s.check.decisions_match:
+            s.errors.append(f"drones whose decisions or costs differ from the offline policy: "
+                            f"{s.check.mismatched_drones[:20]}")
+    if monitor is not None and monitor.bad:
+        s.errors.extend(monitor.bad[:5])
+    s.wall_seconds = time.monotonic() - t0
+    (run_dir / "summary.json").write_text(json.dumps(s.to_dict(), indent=1))
+    return s
+
+
+def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch: list[Child], say) -> None:
+    """Until the ROS graph shows every endpoint (publisher and subscriber counts), never a fixed sleep."""
+    told = [time.monotonic()]
+
+    def graph_complete() -> bool:
+        sup.sample()
+        missing = monitor.missing_endpoints()
+        if missing and time.monotonic() - told[0] > 10:
+            told[0] = time.monotonic()
+            say(f"graph: {len(missing)} endpoints missing, e.g. {', '.join(missing[:3])}")
+        return not missing
+
+    try:
+        sup.wait_until(graph_complete, timeout, "the ROS graph (every node's publishers and subscribers)",
+                       interval=0.1, watch=watch)
+    except TimeoutError as exc:
+        missing = monitor.missing_endpoints()
+        raise TimeoutError(f"{exc}; still missing {len(missing)}: {', '.join(missing[:8])}") from None
+
+
+def _sim_result(sim: Child, run_dir: Path, errors: list[str]) -> dict | None:
+    if sim.popen.returncode != 0:
+        errors.append(f"sim_node exited with code {sim.popen.returncode}: {sim.log_tail(5)}")
+    result_file = run_dir / "sim_result.json"
+    if result_file.is_file():
+        return json.loads(result_file.read_text())
+    errors.append("sim_node wrote no result")
+    return None
+
+
+def bag_counts(path: Path, drones: int) -> dict[str, list[int]]:
+    """Messages per drone and topic in the bag (what is flushed so far, for a live bag)."""
+    counts = bag.BagReader(path).count()
+    return {t: [counts.get(f"{PREFIX}{i}/{t}", 0) for i in range(drones)] for t in RECORDED}
+
+
+def _wait_for_bag(sup: Supervisor, path: Path, drones: int, steps: int, recorder: Child) -> float | None:
+    """Wait until the recorder has flushed every drone's whole mission (it flushes every flush_period)."""
+    start = time.monotonic()
+
+    def complete() -> bool:
+        try:
+            c = bag_counts(path, drones)
+        except (bag.BagError, OSError):
+            return False
+        return all(min(c[t]) >= steps for t in RECORDED)
+
+    try:
+        sup.wait_until(complete, 10.0, "the recorder to flush the whole mission", interval=0.25, watch=[recorder])
+    except (TimeoutError, RuntimeError):
+        return None
+    return time.monotonic() - start
+
+
+def _finish_bag(path: Path, drones: int, errors: list[str]) -> tuple[list[str] | None, dict[str, Any] | None]:
+    """After teardown: a bag the recorder could not finish (SIGKILL) is recovered up to its last flushed chunk.
+
+    Returns (the files recovered, or None if none needed it; the messages per topic)."""
+    recovered = None
+    try:
+        if bag.BagReader(path).incomplete:
+            recovered = [str(p) for p in bag.recover(path)]
+        return recovered, {t: sum(v) for t, v in bag_counts(path, drones).items()}
+    except (bag.BagError, OSError) as exc:
+        errors.append(f"bag {path}: {exc}")
+        return recovered, None

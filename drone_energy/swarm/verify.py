@@ -1,0 +1,90 @@
+"""The offline verification of a swarm mission: decisions against the core, costs against the evaluator.
+
+Every drone's recorded readings are replayed through a fresh `onboard.DroneController` (the
+decisions must be identical), and `evaluate.simulate` runs on the same seed's draws (every
+decision and every drone's cost must equal the mission's). Writes the mission record
+(mission.json) that `drone-energy figures` plots. No ROS.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drone_energy.evaluate import draw, simulate
+from drone_energy.figures import mission_record
+from drone_energy.model import ModelParams
+from drone_energy.onboard import DroneController, missions_with_late_steps
+from drone_energy.policies import Policy, policy_from_spec
+from drone_energy.swarm.monitor_link import MonitorLink
+from drone_energy.swarm.options import SwarmOptions
+from drone_energy.swarm.report import BaselineResult, DroneResult, Verification
+from msg_adapters.battery import gauge_channel
+
+
+def _series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
+    return np.array([d[t][key] if t in d else np.nan for t in range(steps)], dtype=float)
+
+
+def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, monitor: MonitorLink,
+           sim_result: dict, run_dir: Path) -> Verification:
+    """Check what the monitor saw against the core; `sim_result` is the sim_node's result file."""
+    n = opts.drones
+    d = draw(params, n, opts.seed, steps=steps)
+    sim_rows = sim_result["per_drone"]
+    if opts.mode == "free":
+        # A decision after its step's deadline was not applied (the sim charged 0): the offline
+        # mission must do the same at those steps to be the same mission.
+        late = [set(r["straggler_steps"]) for r in sim_rows]
+        costs, offline_actions = missions_with_late_steps(params, policy, d, late, channel=gauge_channel,
+                                                          silence_steps=opts.silence_steps)
+    else:
+        costs, _, traj = simulate(params, policy, d, keep=True, channel=gauge_channel)
+        offline_actions = traj.action
+    base = None
+    if opts.baseline:
+        base, _, _ = simulate(params, policy_from_spec(opts.baseline, params), d, channel=gauge_channel)
+    per_drone: list[DroneResult] = []
+    reading, mean, var, charge, level = (np.full((n, steps), np.nan) for _ in range(5))
+    for i in range(n):
+        with monitor.lock:
+            b = dict(monitor.beliefs[i])
+            tr = dict(monitor.truth[i])
+        charge[i], mean[i], var[i] = (_series(b, k, steps) for k in ("charge", "mean", "variance"))
+        reading[i] = _series(b, "reading", steps)
+        level[i] = _series(tr, "level", steps)
+        complete = all(t in b for t in range(steps))
+        # Replay: the recorded readings through a fresh DroneController must give the same decisions.
+        ctl = DroneController(params, policy, silence_steps=opts.silence_steps)
+        replay = np.array([ctl.decide(None if math.isnan(r) else r).charge for r in reading[i]]) if complete else None
+        replay_ok = complete and np.array_equal(replay, charge[i])
+        offline_ok = complete and np.array_equal(charge[i], offline_actions[i])
+        ros_cost = float(sim_rows[i]["discounted_cost"])
+        row = DroneResult(
+            drone=i, cost=ros_cost, offline_cost=float(costs[i]), decisions_match=bool(offline_ok),
+            replay_match=bool(replay_ok), cost_match=math.isclose(ros_cost, float(costs[i]), rel_tol=1e-12, abs_tol=1e-12),
+            recharges=int(sim_rows[i]["recharges"]), stragglers=int(sim_rows[i]["stragglers"]),
+            decisions_received=len(b), failures=int(sim_rows[i]["failures"]),
+            baseline_cost=float(base[i]) if base is not None else None)
+        if not complete:
+            row.first_missing_step = next(t for t in range(steps) if t not in b)
+        elif not offline_ok:
+            row.first_mismatch_step = int(np.flatnonzero(charge[i] != offline_actions[i])[0])
+        per_drone.append(row)
+    bad = [r.drone for r in per_drone if not r.ok]
+    # fsum: the totals of equal per-drone costs are equal, whatever the summation order.
+    total = math.fsum(r.cost for r in per_drone)
+    offline_total = math.fsum(float(c) for c in costs)
+    baseline = None
+    if base is not None:
+        base_total = math.fsum(float(c) for c in base)
+        baseline = BaselineResult(opts.baseline, base_total, base_total / n)
+    record = mission_record(params, opts.policy, opts.seed, reading, mean, var, charge,
+                            [r.cost for r in per_drone], level=level, steps=steps, mode=opts.mode)
+    target = Path(opts.record_dir) if opts.record_dir and Path(opts.record_dir).is_dir() else run_dir
+    (target / "mission.json").write_text(json.dumps(record))
+    return Verification(not bad, bad, total, offline_total, total / n, offline_total / n,
+                        sum(r.stragglers for r in per_drone), per_drone, baseline, str(target / "mission.json"))

@@ -1,0 +1,42 @@
+"""The swarm runner's typed summary: its JSON layout (what --json, summary.json and scaling read) and table."""
+
+from __future__ import annotations
+
+import json
+
+from drone_energy.swarm import SwarmSummary, format_table
+from drone_energy.swarm.children import Restart
+from drone_energy.swarm.report import BaselineResult, DroneResult, Verification
+
+
+def _summary(**kw) -> SwarmSummary:
+    return SwarmSummary(drones=2, seed=1, steps=5, policy="dp", mode="lockstep", group=1, belief_processes=2,
+                        participants=4, discovery="localhost", domain_id=7, run_dir="/tmp/r", bag=None,
+                        model_hash="h", **kw)
+
+
+def test_an_unchecked_run_reports_no_costs_and_omits_what_it_never_reached():
+    s = _summary(errors=["sim_node wrote no result"])
+    d = s.to_dict()
+    assert d["decisions_match"] is False and d["total_cost"] is None and d["offline_total_cost"] is None
+    assert d["ok"] is False and not s.ok
+    assert not {"interrupted", "graph_seconds", "bag_recovered", "per_drone"} & set(d)
+    assert d["bag"] is None  # always there, even without a recorder
+    assert "FAILED: sim_node wrote no result" in format_table(s)
+
+
+def test_a_checked_run_flattens_the_check_into_the_json():
+    rows = [DroneResult(i, 10.0 + i, 10.0 + i, True, True, True, 1, 0, 5, 0, baseline_cost=20.0) for i in range(2)]
+    rows[1].first_mismatch_step = None
+    check = Verification(True, [], 21.0, 21.0, 10.5, 10.5, 0, rows, BaselineResult("failsafe:30", 40.0, 20.0), "m.json")
+    s = _summary(check=check, restarts=[Restart(1, 6, True, 0.5)], graph_seconds=1.5, wall_seconds=3.0)
+    d = json.loads(json.dumps(s.to_dict()))
+    assert d["ok"] and d["decisions_match"] and d["total_cost"] == 21.0 and d["mismatched_drones"] == []
+    assert d["per_drone"][0] == {"drone": 0, "cost": 10.0, "offline_cost": 10.0, "decisions_match": True,
+                                 "replay_match": True, "cost_match": True, "recharges": 1, "stragglers": 0,
+                                 "decisions_received": 5, "failures": 0, "baseline_cost": 20.0}
+    assert d["baseline"] == {"policy": "failsafe:30", "total_cost": 40.0, "mean_cost": 20.0}
+    assert d["restarts"] == [{"drone": 1, "restored_step": 6, "recovered": True, "seconds": 0.5}]
+    assert list(d)[-3:] == ["wall_seconds", "errors", "ok"]
+    table = format_table(s)
+    assert "failsafe:30 (offline)" in table and "graph 1.5 s" in table and "total" in table
