@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -70,6 +70,39 @@ class Evaluation:
     undiscounted_mean: float
     recharges_per_episode: float
     episode_costs: np.ndarray  # (N,) discounted cost of each episode
+    episode_critical: np.ndarray | None = None  # (N,) critical events of each episode
+    episode_failures: np.ndarray | None = None  # (N,) failures of each episode
+    step_critical: np.ndarray | None = None  # (T,) episodes with a critical event at step t
+
+    def risk(self) -> dict:
+        """Critical events per step and per mission, P(mission has one), P(failure), the worst step.
+
+        Every figure comes with its standard error (`*_se`); the worst step's
+        empirical risk is max_t of the fraction of episodes critical at step t.
+        """
+        if self.episode_critical is None or self.step_critical is None:
+            return {}
+        n = self.episodes
+        steps = self.step_critical.size
+        crit = self.episode_critical.astype(float)
+        fails = self.episode_failures.astype(float)
+        rate = self.step_critical / n
+        worst = int(np.argmax(rate))
+        return {
+            "critical_per_mission": float(crit.mean()),
+            "critical_per_mission_se": _se(crit),
+            "critical_per_step": float(crit.mean() / steps),
+            "critical_per_step_se": _se(crit) / steps,
+            "p_mission_critical": float((crit > 0).mean()),
+            "p_mission_critical_se": _se(crit > 0),
+            "p_step_failure": float(fails.mean() / steps),
+            "p_step_failure_se": _se(fails) / steps,
+            "p_mission_failure": float((fails > 0).mean()),
+            "p_mission_failure_se": _se(fails > 0),
+            "worst_step": worst,
+            "worst_step_risk": float(rate[worst]),
+            "worst_step_risk_se": math.sqrt(rate[worst] * (1 - rate[worst]) / n) if n > 1 else math.nan,
+        }
 
     def summary(self) -> dict:
         return {
@@ -82,7 +115,14 @@ class Evaluation:
             "episodes_with_failure": self.episodes_with_failure,
             "undiscounted_mean": self.undiscounted_mean,
             "recharges_per_episode": self.recharges_per_episode,
+            "risk": self.risk(),
         }
+
+
+def _se(x: np.ndarray) -> float:
+    """Standard error of the mean of a sample (NaN for one value)."""
+    x = np.asarray(x, dtype=float)
+    return float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
 
 
 class Plant:
@@ -106,6 +146,7 @@ class Plant:
         self.failures = np.zeros(N, dtype=np.int64)
         self.critical = np.zeros(N, dtype=np.int64)
         self.recharges = np.zeros(N, dtype=np.int64)
+        self.step_critical = np.zeros(self.steps, dtype=np.int64)  # episodes critical at step t
 
     @property
     def steps(self) -> int:
@@ -130,7 +171,9 @@ class Plant:
         self.discounted += self.weight * cost
         self.undiscounted += cost
         self.failures += z < 0
-        self.critical += z < self.p.x_safe
+        critical = z < self.p.x_safe
+        self.critical += critical
+        self.step_critical[self.t] = np.count_nonzero(critical)
         self.recharges += a > 0
         self.x = next_level(self.x, a, consumption)
         self.weight *= self.p.discount
@@ -177,6 +220,7 @@ def simulate(
         "critical": plant.critical,
         "recharges": plant.recharges,
         "undiscounted": plant.undiscounted,
+        "step_critical": plant.step_critical,
     }
     return plant.discounted, counters, traj
 
@@ -204,6 +248,9 @@ def evaluate(
         undiscounted_mean=float(c["undiscounted"].mean()),
         recharges_per_episode=float(c["recharges"].mean()),
         episode_costs=costs,
+        episode_critical=c["critical"],
+        episode_failures=c["failures"],
+        step_critical=c["step_critical"],
     )
 
 
@@ -215,6 +262,7 @@ class Paired:
     b: Evaluation
     diff_mean: float
     diff_stderr: float
+    risk: dict = field(default_factory=dict)  # paired differences of the risk figures, with SE
 
 
 def compare(a: Evaluation, b: Evaluation) -> Paired:
@@ -223,4 +271,14 @@ def compare(a: Evaluation, b: Evaluation) -> Paired:
         raise ValueError("paired comparison needs evaluations on the same draws")
     diff = a.episode_costs - b.episode_costs
     se = float(diff.std(ddof=1) / math.sqrt(diff.size)) if diff.size > 1 else float("nan")
-    return Paired(a, b, float(diff.mean()), se)
+    risk: dict = {}
+    if a.episode_critical is not None and b.episode_critical is not None:
+        for name, fa, fb in (
+            ("critical_per_mission", a.episode_critical, b.episode_critical),
+            ("p_mission_critical", a.episode_critical > 0, b.episode_critical > 0),
+            ("p_mission_failure", a.episode_failures > 0, b.episode_failures > 0),
+        ):
+            d = fa.astype(float) - fb.astype(float)
+            risk[name] = float(d.mean())
+            risk[f"{name}_se"] = _se(d)
+    return Paired(a, b, float(diff.mean()), se, risk)

@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from drone_energy.actor_runtime import load_spec as actor_spec
-from drone_energy.errors import PolicyFileError
+from drone_energy.errors import ConfigError, PolicyFileError
 from drone_energy.model import FULL, ModelParams, clip_action, clip_one
 from drone_energy.policy_files import document_params, read_document
 from drone_energy.solver import Solution
@@ -246,6 +246,29 @@ def _failsafe(arg: str, params: ModelParams) -> FailsafePolicy:
     return FailsafePolicy(float(arg))
 
 
+def _risk(arg: str, params: ModelParams) -> TablePolicy:
+    """The exact table under the per-step chance constraint at eps (README "Safety")."""
+    from drone_energy.risk import check_eps
+    from drone_energy.solver import solve_exact
+
+    eps = float(arg)
+    try:
+        check_eps(eps)
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
+    return TablePolicy.from_solution(solve_exact(params, max_risk=eps), name=f"risk:{arg}")
+
+
+def _budget(arg: str, params: ModelParams) -> TablePolicy:
+    """The cheapest table with at most K expected critical events per mission (Lagrangian search)."""
+    from drone_energy.safety import solve_budget
+
+    result = solve_budget(params, float(arg))
+    table = TablePolicy.from_solution(result.feasible.solution, name=f"budget:{arg}")
+    table.value = result.feasible.cost
+    return table
+
+
 @dataclass(frozen=True)
 class PolicyKind:
     """Specs "KIND:ARG": `loader(arg, params) -> Policy`; a ValueError from it is reported with
@@ -260,6 +283,8 @@ class PolicyKind:
 POLICY_KINDS: dict[str, PolicyKind] = {
     "static": PolicyKind(_static, "static:LOW,HIGH", "with LOW <= HIGH <= 100"),
     "failsafe": PolicyKind(_failsafe, "failsafe:PCT", "with PCT in [0, 100]"),
+    "risk": PolicyKind(_risk, "risk:EPS", "(the exact table under P(critical) <= EPS per step)"),
+    "budget": PolicyKind(_budget, "budget:K", "(the cheapest table with <= K expected critical events)"),
     "actor": PolicyKind(actor_spec, "actor:DIR", "(a trained actor artifact)"),
 }
 

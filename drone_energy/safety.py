@@ -289,6 +289,8 @@ def solve_budget(
         return Bracket(b.price, b.critical, b.cost, solve_exact(p, risk_price=b.price, **opts))
 
     feasible = final(hi)
+    # the table file's constraint record (policies.constraint_of) names the budget it meets
+    feasible.solution.info.update(risk_budget=float(budget), expected_critical_events=feasible.critical)
     # A bracket is only reported where the feasible policy leaves budget unspent.
     infeasible = None if lo is None or hi.critical >= budget - slack else final(lo)
     return BudgetResult(budget, feasible, infeasible, dual, solves, tolerance)

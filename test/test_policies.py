@@ -92,7 +92,7 @@ def test_a_registered_kind_is_looked_up_like_the_built_in_ones():
         assert policy_from_spec("half:60", p).name == "static:30,60"
         with pytest.raises(PolicyFileError, match="expected half:PCT"):
             policy_from_spec("half:x", p)
-        with pytest.raises(PolicyFileError, match="failsafe:PCT, actor:DIR, half:PCT"):
+        with pytest.raises(PolicyFileError, match="failsafe:PCT, risk:EPS, budget:K, actor:DIR, half:PCT"):
             policy_from_spec("nonsense", p)
     finally:
         del POLICY_KINDS["half"]

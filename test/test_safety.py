@@ -219,3 +219,33 @@ def test_cli_solve_max_risk_and_budget_json(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["risk_budget"]["solves"] <= 20 and doc["expected_critical_events"] <= 0.3
     assert doc["value"] == pytest.approx(doc["risk_budget"]["value"])
+
+
+def test_evaluator_risk_figures_and_pairing(constrained):
+    from drone_energy.evaluate import compare, evaluate
+
+    p, sol = constrained
+    d = draw(p, 5000, seed=3)
+    a = evaluate(p, TablePolicy.from_solution(sol), draws=d)
+    b = evaluate(p, StaticPolicy(22, 36), draws=d)
+    ra = a.risk()
+    assert ra["critical_per_mission"] * a.episodes == pytest.approx(a.critical_events)
+    assert ra["critical_per_step"] == pytest.approx(ra["critical_per_mission"] / p.horizon)
+    assert ra["p_mission_failure"] == a.episodes_with_failure / a.episodes
+    assert ra["worst_step_risk"] <= 0.01 + 3 * max(ra["worst_step_risk_se"], math.sqrt(0.01 * 0.99 / a.episodes))
+    rb = b.risk()
+    assert rb["p_mission_critical"] > 0.5 and rb["worst_step_risk"] > 0.1
+    pair = compare(a, b)
+    assert pair.risk["critical_per_mission"] == pytest.approx(ra["critical_per_mission"] - rb["critical_per_mission"])
+    assert pair.risk["p_mission_critical_se"] > 0
+
+
+def test_cli_evaluate_reports_risk_and_pairs_it(capsys):
+    assert main(["evaluate", "--policy", "risk:0.05", "--against", "failsafe:30", "--episodes", "400", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["policy"] == "risk:0.05"
+    for key in ("critical_per_mission_se", "p_mission_critical", "p_step_failure", "worst_step_risk"):
+        assert key in doc["risk"] and key in doc["against"]["risk"]
+    assert "critical_per_mission_se" in doc["difference"]["risk"]
+    assert main(["evaluate", "--policy", "risk:0", "--episodes", "10"]) == 2
+    assert "risk:EPS" in capsys.readouterr().err

@@ -14,7 +14,7 @@ from drone_energy.policies import policy_from_spec
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="Monte-Carlo evaluation of a policy")
     p.add_argument("--policy", required=True, metavar="P",
-                   help="dp, a table file, static:LOW,HIGH, failsafe:PCT or actor:DIR")
+                   help="dp, a table file, static:LOW,HIGH, failsafe:PCT, risk:EPS, budget:K or actor:DIR")
     add_config_option(p)
     p.add_argument("--episodes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         other = evaluate(params, policy_from_spec(args.against, params, solver_options), draws=draws)
         pair = compare(result, other)
         out["against"] = other.summary()
-        out["difference"] = {"mean": pair.diff_mean, "stderr": pair.diff_stderr}
+        out["difference"] = {"mean": pair.diff_mean, "stderr": pair.diff_stderr, "risk": pair.risk}
     if args.json:
         print(json.dumps(out))
         return 0
@@ -46,7 +46,22 @@ def run(args: argparse.Namespace) -> int:
     for r in rows:
         print(f"{r['policy']:<28} {r['mean']:>10.3f} {r['stderr']:>7.3f} {r['failures']:>9} "
               f"{r['critical_events']:>9} {r['episodes_with_failure']:>11}")
+    print(f"\n{'risk (+/- SE)':<28} {'crit./mission':>16} {'crit./step':>18} {'P(mission crit.)':>17} "
+          f"{'P(fail)/step':>18} {'P(mission fail)':>16} {'worst step':>20}")
+    for r in rows:
+        k = r["risk"]
+        print(f"{r['policy']:<28} {_pm(k, 'critical_per_mission', 4):>16} {_pm(k, 'critical_per_step', 5):>18} "
+              f"{_pm(k, 'p_mission_critical', 3):>17} {_pm(k, 'p_step_failure', 5):>18} "
+              f"{_pm(k, 'p_mission_failure', 3):>16} {'t=' + str(k['worst_step']) + ' ' + _pm(k, 'worst_step_risk', 4):>20}")
     if args.against:
         d = out["difference"]
-        print(f"paired difference ({rows[0]['policy']} - {rows[1]['policy']}): {d['mean']:.3f} +/- {d['stderr']:.3f}")
+        print(f"paired difference ({rows[0]['policy']} - {rows[1]['policy']}): cost {d['mean']:.3f} +/- {d['stderr']:.3f}; "
+              f"critical events per mission {_pm(d['risk'], 'critical_per_mission', 4)}; "
+              f"P(mission critical) {_pm(d['risk'], 'p_mission_critical', 3)}; "
+              f"P(mission failure) {_pm(d['risk'], 'p_mission_failure', 3)}")
     return 0
+
+
+def _pm(d: dict, key: str, digits: int) -> str:
+    """'value+/-SE' of a risk figure."""
+    return f"{d[key]:.{digits}f}+/-{d[key + '_se']:.{digits}f}"

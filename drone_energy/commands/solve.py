@@ -49,7 +49,6 @@ def run(args: argparse.Namespace) -> int:
         progress = None if args.json else (lambda line: print(line, file=sys.stderr))
         budget = safety.solve_budget(params, args.risk_budget, options, progress=progress)
         sol = budget.feasible.solution
-        sol.info.update(risk_budget=args.risk_budget, expected_critical_events=budget.feasible.critical)
     else:
         if args.max_risk is not None:
             check_eps(args.max_risk, "--max-risk")
