@@ -137,3 +137,96 @@ def test_bad_pad_parameters_are_one_line_errors():
         PadParams.from_mapping({"speed": 1})
     assert PadParams.from_mapping({"pads": 3.0}).pads == 3
     np.testing.assert_array_equal(PadParams(charge_rate=10).charge_steps([0.5, 10.0, 10.0 + 1e-12, 25.0]), [1, 1, 1, 3])
+
+
+# ------------------------------------------------------------------ policies (b)-(d)
+
+from drone_energy.pads.meanfield import (  # noqa: E402
+    MeanFieldPolicy,
+    estimate_hazard,
+    solve_mean_field,
+    solve_queue_aware,
+)
+from drone_energy.pads.rollout import RolloutPolicy  # noqa: E402
+
+
+def test_free_pads_and_instant_charging_give_the_solvers_table(p):
+    q = solve_queue_aware(p, PadParams(charge_rate=100.0))
+    e = solve_exact(p, dx=0.25)
+    assert q.value == pytest.approx(e.value, abs=1e-6)
+    for row in q.thresholds():
+        t = row["t"]
+        assert abs(row["s"] - e.s[t, 0]) <= 0.25 + 1e-9  # the highest asking grid point sits below s_t
+        assert abs(row["S"] - e.S[t, 0]) <= 0.25 + 1e-9
+
+
+def test_queue_aware_dp_value_is_what_the_simulator_measures(p):
+    pp = PadParams(pads=3, charge_rate=10.0)  # as many pads as drones: no queue, but charging takes time
+    q = solve_queue_aware(p, pp)
+    r, _ = run_pads(p, pp, MeanFieldPolicy(q), draw_swarms(p, 1500, 3, seed=4))
+    s = r.summary()
+    assert s["wait_steps"] == 0
+    assert abs(s["cost"] - q.value) < 3 * s["cost_se"]  # the DP's model is the simulator's
+    assert q.value > solve_exact(p, dx=0.25).value + 1.0  # slow charging costs
+
+
+def test_hazard_estimate_leans_on_pooled_rates_where_few_drones_waited():
+    num = np.zeros((3, 4))
+    den = np.zeros((3, 4))
+    num[0, 0], den[0, 0] = 50, 100  # j = 0: half are granted at once
+    num[1, 1], den[1, 1] = 1, 1  # one drone at j = 1, granted
+    g = estimate_hazard(num, den, shrink=20)
+    assert g[0, 0] == pytest.approx((50 + 20 * 0.5) / 120)
+    assert g[2, 0] == pytest.approx(0.5)  # never seen at t = 2: the pooled rate
+    assert g[1, 1] == pytest.approx((1 + 20 * 0.5) / 21)  # j = 1 too rare to pool: carries j = 0's rate
+    assert g[0, 3] == pytest.approx(0.5)
+
+
+@pytest.fixture(scope="module")
+def congested(p):
+    pp = PadParams(pads=2, charge_rate=5.0)  # 4 drones need 12 %/step of 10 available: long queues
+    mf = solve_mean_field(p, pp, draw_swarms(p, 200, 4, seed=99), allocator="priority", max_iterations=4)
+    return pp, mf
+
+
+def test_mean_field_table_beats_the_queue_blind_one_on_test_draws(p, table, congested):
+    pp, mf = congested
+    assert 1 <= mf.iterations <= 4 and len(mf.history) == mf.iterations
+    assert mf.history[0]["queued_drone_steps"] > 0
+    d = draw_swarms(p, 300, 4, seed=7)  # not the training draws
+    blind, _ = run_pads(p, pp, TableRequests(table), d)
+    aware, _ = run_pads(p, pp, mf.policy, d)
+    pair = compare_pads(aware, blind)
+    assert pair.cost < -5 * pair.cost_se
+    assert pair.critical < -5 * pair.critical_se  # it asks before the queue makes it fly low
+
+
+def test_fork_continues_exactly_like_the_original(p, table):
+    pp = PadParams(pads=1, charge_rate=5.0)
+    pol = TableRequests(table, "priority")
+    d = draw_swarms(p, 20, 3, seed=12)
+    sim = PadSim(p, pp, d)
+    for _ in range(15):
+        sim.step(pol)
+    sim.observe()
+    twin = sim.fork(np.arange(20), sim.x, d)
+    before = sim.discounted.copy()
+    for s in (sim, twin):
+        s.act(pol.request(s), pol)
+        while not s.done:
+            s.step(pol)
+    np.testing.assert_allclose(sim.discounted - before, twin.discounted, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(sim.mode, twin.mode)
+
+
+def test_rollout_improves_on_its_base_in_a_congested_swarm(p, table, congested):
+    pp, _ = congested
+    d = draw_swarms(p, 30, 4, seed=21)
+    blind = TableRequests(table, "priority")
+    base, _ = run_pads(p, pp, blind, d)
+    ro = RolloutPolicy(blind, samples=8, seed=1)
+    ref, _ = run_pads(p, pp, ro, d)
+    pair = compare_pads(ref, base)
+    assert ro.decisions_changed > 0
+    assert pair.cost < -2 * pair.cost_se
+    assert pair.critical < -3 * pair.critical_se

@@ -51,9 +51,9 @@ class SwarmDraws:
     def steps(self) -> int:
         return self.consumption.shape[2]
 
-    def head(self, swarms: int) -> SwarmDraws:
-        """The first `swarms` swarms (the same numbers: a paired sub-comparison)."""
-        return SwarmDraws(self.x0[:swarms], self.consumption[:swarms], self.noise[:swarms])
+    def rows(self, start: int, stop: int) -> SwarmDraws:
+        """Swarms start..stop-1 (the same numbers: a paired sub-comparison)."""
+        return SwarmDraws(self.x0[start:stop], self.consumption[start:stop], self.noise[start:stop])
 
 
 def draw_swarms(p: ModelParams, swarms: int, drones: int, seed: int, steps: int | None = None) -> SwarmDraws:
@@ -285,6 +285,19 @@ class PadSim:
         self.max_wait = np.maximum(self.max_wait, np.where(granted, waited, 0).max(axis=1))
         # K + c a is paid when the charge starts (the whole charge is bought then).
         return np.where(granted, charge_cost(self.p, amount), 0.0)
+
+    def fork(self, index: np.ndarray, x: np.ndarray, d: SwarmDraws) -> PadSim:
+        """A new simulator whose swarm k is this one's swarm index[k] as it stands now (beliefs, modes,
+        queue, pads), with true levels `x` and future draws `d`; its costs and counters start at 0.
+
+        For look-ahead: the controller knows the beliefs, not the levels, so `x` is sampled from them."""
+        sim = PadSim(self.p, self.pp, d)
+        sim.t, sim.observed, sim.weight = self.t, self.observed, self.weight
+        sim.x = np.array(x, dtype=float)
+        sim.b = belief.Belief(self.b.mean[index], self.b.var[index]) if self.b is not None else None
+        for name in ("mode", "wait_since", "steps_left", "remaining", "prev_action", "prev_cmean", "prev_cvar"):
+            setattr(sim, name, getattr(self, name)[index].copy())
+        return sim
 
     def step(self, policy: PadPolicy) -> None:
         self.observe()
