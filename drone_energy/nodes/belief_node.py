@@ -18,7 +18,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
 from drone_energy.nodes.recipe import (
     Param,
     at_least,
