@@ -74,3 +74,82 @@ def _acf(innov: np.ndarray, lag: int) -> float:
         return 0.0
     m = e.mean()
     return float(np.mean((a[ok] - m) * (b[ok] - m)) / e.var())
+
+
+def consumption_plot(flights: list, params, path: Path, show: int = 3) -> Path:
+    """Readings, smoothed levels and charges of the first flights; the per-step consumption against N(Dbar, sigma_D)."""
+    from drone_energy.fit import smooth
+
+    plt = _plt()
+    fig, ax = plt.subplots(1, 2, figsize=(13, 4))
+    drops: list[np.ndarray] = []
+    for k, f in enumerate(flights):
+        y, a = f.readings(), f.estimated
+        x = smooth(params, y, a)[0]
+        d = x[:-1] + a[:-1] - x[1:]
+        # a detected charge's amount is an estimate: its step's consumption is not a measurement
+        measured = np.array([i not in f.kinds or f.known[i] for i in range(f.steps - 1)], dtype=bool)
+        drops.append(d[measured])
+        if k < show:
+            t = np.arange(f.steps) * f.step_seconds / 60
+            ax[0].plot(t, y, ".", ms=3, color=f"C{k}", alpha=0.6)
+            ax[0].plot(t, x, "-", lw=1, color=f"C{k}", label=f"{f.name} #{f.index}")
+            for i in f.kinds:
+                ax[0].axvline(t[i], color=f"C{k}", lw=0.5, ls=":")
+    ax[0].axhline(params.x_safe, color="r", lw=1, ls="--", label="x_safe")
+    ax[0].set(title="readings (dots), smoothed level (line), charges (dotted)", xlabel="minutes", ylabel="%")
+    ax[0].legend(fontsize=7)
+    dd = np.concatenate(drops) if drops else np.empty(0)
+    if dd.size:
+        ax[1].hist(dd, bins=40, density=True, alpha=0.7, label=f"{dd.size} steps (smoothed)")
+    sd = max(params.sd_consumption, 1e-6)
+    z = np.linspace(params.mean_consumption - 4 * sd - 1, params.mean_consumption + 4 * sd + 1, 200)
+    ax[1].plot(z, np.exp(-((z - params.mean_consumption) / sd) ** 2 / 2) / (sd * np.sqrt(2 * np.pi)), "k--",
+               label=f"fitted N({params.mean_consumption:.2f}, {params.sd_consumption:.2f}^2)")
+    ax[1].set(title="consumption per step", xlabel="% per step")
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def noise_plot(flights: list, params, path: Path) -> Path:
+    """Reading minus smoothed level against the fitted gauge noise N(0, sigma_eta)."""
+    from drone_energy.fit import smooth
+
+    plt = _plt()
+    err = []
+    for f in flights:
+        y = f.readings()
+        x = smooth(params, y, f.estimated)[0]
+        err.append((y - x)[np.isfinite(y)])
+    e = np.concatenate(err) if err else np.empty(0)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if e.size:
+        ax.hist(e, bins=50, density=True, alpha=0.7, label=f"{e.size} readings")
+    s = max(params.sd_observation, 1e-6)
+    z = np.linspace(-4 * s, 4 * s, 200)
+    ax.plot(z, np.exp(-(z / s) ** 2 / 2) / (s * np.sqrt(2 * np.pi)), "k--", label=f"fitted N(0, {params.sd_observation:.2f}^2)")
+    ax.set(title="gauge noise: reading - smoothed level", xlabel="% points")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def table_plot(sol, path: Path, title: str) -> Path:
+    plt = _plt()
+    rows = sol.thresholds()
+    t = [r["t"] for r in rows]
+    s = [np.nan if r["s"] is None else r["s"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(t, s, label="s_t (charge below)")
+    ax.plot(t, [r["S"] for r in rows], label="S_t (charge up to)")
+    ax.set(title=title, xlabel="step t", ylabel="belief mean (%)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

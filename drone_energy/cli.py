@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "drone_energy.commands.swarm",
     "drone_energy.commands.replay",
     "drone_energy.commands.fit",
+    "drone_energy.commands.calibrate",
 ]
 
 

@@ -67,6 +67,7 @@ class Fit:
     steps: int
     converged: bool
     message: str
+    fixed: tuple[str, ...] = ()  # fields kept at their configured values (not identified by the data)
 
     def interval(self, key: str, z: float = 1.96) -> tuple[float, float]:
         """The Wald interval estimate +/- z SE (a standard deviation's kept >= 0)."""
@@ -84,6 +85,7 @@ class Fit:
             "readings": self.readings,
             "steps": self.steps,
             "converged": self.converged,
+            "fixed": list(self.fixed),
         }
 
 
@@ -188,33 +190,65 @@ def _hessian(f, x: np.ndarray) -> np.ndarray:
     return hess
 
 
-def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = None) -> Fit:
-    """MLE of (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) from (drones, steps) arrays."""
+#: Fewer missions than this: sigma_x0 (the spread of the start level between missions) is not
+#: identified and keeps its configured value (one flight has one start level).
+MIN_MISSIONS_X0 = 5
+
+
+def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = None,
+        fixed: tuple[str, ...] | None = None) -> Fit:
+    """MLE of (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) from (drones, steps) arrays.
+
+    `fixed`: fields kept at their `base` values (SE NaN); default: sigma_x0 when there are
+    fewer than MIN_MISSIONS_X0 missions, else none.
+    """
     y, a = _check(readings, actions)
     if y.shape[1] < 3 or np.isfinite(y).sum() < 10:
         raise FitError(f"too little data to fit: {int(np.isfinite(y).sum())} readings over {y.shape[1]} steps")
     base = base or ModelParams()
+    names = [f for f, _ in FIELDS]
+    if fixed is None:
+        fixed = ("initial_sd",) if y.shape[0] < MIN_MISSIONS_X0 else ()
+    unknown = set(fixed) - set(names)
+    if unknown:
+        raise FitError(f"cannot fix {', '.join(sorted(unknown))}: the fitted fields are {', '.join(names)}")
+    free = np.array([n not in fixed for n in names])
+    start = _start(y, a)
+    start[~free] = [getattr(base, n) for n, f in zip(names, free, strict=True) if not f]
 
-    def nll_natural(v: np.ndarray) -> float:
+    def full(v_free: np.ndarray) -> np.ndarray:
+        v = start.copy()
+        v[free] = v_free
+        return v
+
+    def nll_natural(v_free: np.ndarray) -> float:
+        v = full(v_free)
         if v[1] < 0 or v[2] <= 0 or v[4] < 0 or v[1] + v[4] <= 0:
             return math.inf
         return -log_likelihood(with_values(base, v), y, a)
 
     def nll_free(z: np.ndarray) -> float:
-        return nll_natural(_from_free(z))
+        return nll_natural(_from_free(full_z(z))[free])
 
-    z0 = _to_free(_start(y, a))
-    res = minimize(nll_free, z0, method="L-BFGS-B")
+    z_start = _to_free(start)
+
+    def full_z(z: np.ndarray) -> np.ndarray:
+        out = z_start.copy()
+        out[free] = z
+        return out
+
+    res = minimize(nll_free, z_start[free], method="L-BFGS-B")
     # A second pass from the first optimum tightens the finite-difference gradient's stopping point.
     res = minimize(nll_free, res.x, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 4000})
-    est = _from_free(res.x)
-    hess = _hessian(nll_natural, est)
+    est = _from_free(full_z(res.x))
+    est[~free] = start[~free]
+    hess = _hessian(nll_natural, est[free])
+    se = np.full(est.size, np.nan)
     try:
         cov = np.linalg.inv(hess)
-        se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+        se[free] = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
     except np.linalg.LinAlgError:
-        se = np.full(est.size, np.nan)
-    names = [f for f, _ in FIELDS]
+        pass
     return Fit(
         params=with_values(base, est),
         estimates=dict(zip(names, map(float, est), strict=True)),
@@ -225,6 +259,7 @@ def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = No
         steps=y.shape[1],
         converged=bool(res.success),
         message=str(res.message),
+        fixed=tuple(fixed),
     )
 
 

@@ -10,6 +10,14 @@
   (`msg_adapters.battery.decode_percent`), so the controller in the
   simulation saw exactly what the extraction reads back.
 
+* `write_ulog`: one PX4 vehicle's long flight as a ULog file, written by
+  pyulog's own writer (`ULog.write_ulog`; the log object is built from
+  pyulog's message classes, as its parser builds them): `battery_status` at
+  1 Hz (`remaining` = level + Gaussian noise per message, a fraction) and
+  `vehicle_status.arming_state`. When the optimal table charges, the vehicle
+  lands, disarms for a minute on the ground, swaps its battery (`connected`
+  false, then true with the level raised by the charge) and takes off again.
+
     .venv/bin/python test/logdata.py     # regenerate test/data/ (the committed recordings)
 """
 
@@ -110,6 +118,81 @@ def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_se
     return path
 
 
+@dataclass
+class Flown:
+    levels: np.ndarray  # true level at each step
+    charges: np.ndarray  # the charge decided at each step
+    step_seconds: float
+
+
+def write_ulog(path: Path, steps: int = 300, seed: int = 7, params: ModelParams = TRUE, step_seconds: float = 10.0,
+               ground_seconds: float = 60.0) -> Flown:
+    """A long PX4 flight with battery swaps (module doc), the table solved for its length; returns the truth."""
+    import struct
+
+    from pyulog import ULog
+
+    from drone_energy.onboard import DroneController
+    from drone_energy.policies import TablePolicy
+
+    rng = np.random.default_rng(seed)
+    params = params.replace(horizon=steps)
+    d = evaluate.draw(params, 1, seed=seed, steps=steps)
+    ctl = DroneController(params, TablePolicy.from_solution(solve_exact(params)), keep=False)
+    x = float(d.x0[0])
+    levels, charges = np.empty(steps), np.empty(steps)
+    t_us = 5_000_000  # boot to first reading: 5 s
+    bat: list[tuple] = []  # (timestamp us, voltage, remaining, connected): the battery_status field order
+    status: list[tuple] = [(1_000_000, 1)]  # (timestamp us, arming_state): standby at boot, armed at 5 s
+    status.append((t_us - 1000, 2))
+    ocv = OcvCurve()
+    per_step = int(step_seconds)
+    half = per_step // 2
+    seg_start, s_in_seg = t_us, 0  # the node's clock: step k of a segment takes stamps within start + (k +/- 1/2) P
+    for t in range(steps):
+        levels[t] = x
+        y_first = x + float(d.noise[0, t])  # the step's first reading: the one the node uses
+        offsets = range(0, half) if s_in_seg == 0 else range(-half, per_step - half)
+        for j, off in enumerate(offsets):  # 1 Hz; the later readings of a step have their own noise
+            y = y_first if j == 0 else x + params.sd_observation * float(rng.standard_normal())
+            frac = float(np.float32(np.clip(y, 0, 100) / 100))
+            bat.append((seg_start + (s_in_seg * per_step + off) * 1_000_000, float(ocv.to_voltage(y)), frac, 1))
+        s_in_seg += 1
+        a = ctl.decide(float(np.float32(np.clip(y_first, 0, 100) / 100)) * 100.0).charge
+        charges[t] = a
+        if a > 0 and t < steps - 1:  # land, disarm, swap, take off: the ground time is no step
+            t_us = seg_start + (s_in_seg * per_step - half) * 1_000_000
+            status.append((t_us, 1))
+            for k in range(int(ground_seconds)):
+                swapped = k >= ground_seconds / 2
+                level = x + a if swapped else x
+                connected = 0 if ground_seconds / 2 - 3 <= k < ground_seconds / 2 else 1
+                bat.append((t_us + k * 1_000_000, 0.0 if not connected else float(ocv.to_voltage(level)),
+                            -1.0 if not connected else float(np.float32(level / 100)), connected))
+            t_us += int(ground_seconds) * 1_000_000
+            status.append((t_us - 1000, 2))
+            seg_start, s_in_seg = t_us, 0
+        x = float(max(0.0, x + a - d.consumption[0, t]))
+    t_us = seg_start + (s_in_seg * per_step) * 1_000_000
+
+    log = ULog(None)
+    log._start_timestamp = 0
+    log._last_timestamp = t_us
+    formats = {
+        "battery_status": b"battery_status:uint64_t timestamp;float voltage_v;float remaining;uint8_t connected;",
+        "vehicle_status": b"vehicle_status:uint64_t timestamp;uint8_t arming_state;",
+    }
+    log._message_formats = {name: ULog.MessageFormat(fmt, None) for name, fmt in formats.items()}
+    for msg_id, (name, rows, pack) in enumerate((("battery_status", bat, "<QffB"), ("vehicle_status", status, "<QB"))):
+        add = ULog._MessageAddLogged(struct.pack("<BH", 0, msg_id) + name.encode(), None, log._message_formats)
+        add.buffer = bytearray(b"".join(struct.pack(pack, *r) for r in sorted(rows)))
+        log._data_list.append(ULog.Data(add))
+    log._msg_info_dict = {"sys_name": "PX4 (simulated by drone_energy test/logdata.py)"}
+    log._msg_info_dict_types = {"sys_name": f"char[{len(log._msg_info_dict['sys_name'])}]"}
+    log.write_ulog(str(path))
+    return Flown(levels, charges, step_seconds)
+
+
 def main() -> None:
     import shutil
 
@@ -120,6 +203,10 @@ def main() -> None:
         write_rosbags_bag(DATA / name, sim, commands=cmds)
         size = sum(f.stat().st_size for f in (DATA / name).iterdir())
         print(f"{DATA / name}: {size / 1024:.0f} KiB", file=sys.stderr)
+    ulg = DATA / "px4_simulated.ulg"
+    flown = write_ulog(ulg)
+    np.savez(DATA / "px4_simulated_truth.npz", levels=flown.levels, charges=flown.charges)
+    print(f"{ulg}: {ulg.stat().st_size / 1024:.0f} KiB, {int((flown.charges > 0).sum())} swaps", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Recordings of real flights as missions: readers per format, one extraction (`series`).
 
 `load(paths, ...)` picks the reader from each path: a directory or `.mcap`
-file is a rosbag2 bag (`logs.rosbag`). Every reader returns
+file is a rosbag2 bag (`logs.rosbag`), `.bin` an ArduPilot dataflash log
+(`logs.dataflash`, pymavlink), `.ulg` a PX4 ULog (`logs.ulog`, pyulog). Every reader returns
 `series.BatterySeries`, cut into `series.Flight`s on the step grid.
 """
 
@@ -29,19 +30,30 @@ class ReadOptions:
 
 
 def kind_of(path: str | Path) -> str:
-    """The reader for a path: rosbag (a directory or .mcap file)."""
+    """The reader for a path: rosbag (a directory or .mcap file), dataflash (.bin) or ulog (.ulg)."""
     p = Path(path)
     if p.is_dir() or p.suffix.lower() == ".mcap":
         return "rosbag"
-    raise ConfigError(f"{p}: unknown recording (a rosbag2 bag directory or .mcap file)")
+    if p.suffix.lower() in (".bin", ".ulg"):
+        return "dataflash" if p.suffix.lower() == ".bin" else "ulog"
+    raise ConfigError(f"{p}: unknown recording (a rosbag2 bag directory or .mcap file, a dataflash .bin, a ULog .ulg)")
 
 
 def read_series(path: str | Path, opts: ReadOptions) -> list[BatterySeries]:
-    from drone_energy.logs import rosbag
-
+    """The battery series of one recording, by the reader its kind takes."""
     if not Path(path).exists():
         raise ConfigError(f"{path}: no such recording")
-    kind_of(path)
+    kind = kind_of(path)
+    if kind == "dataflash":
+        from drone_energy.logs import dataflash
+
+        return dataflash.read(path, opts.ocv)
+    if kind == "ulog":
+        from drone_energy.logs import ulog
+
+        return ulog.read(path, opts.ocv)
+    from drone_energy.logs import rosbag
+
     return rosbag.read(path, opts.battery_topic, opts.recharge_topic, opts.ocv)
 
 

@@ -1,0 +1,85 @@
+"""Battery series from a PX4 ULog file (pyulog).
+
+Per `battery_status` instance: `remaining` (a fraction; negative or NaN is
+unknown, then `voltage_v` through the OCV curve, as the belief_node's
+fallback), stamped with the log's `timestamp` (microseconds since boot).
+Flying intervals come from `vehicle_status.arming_state` (ARMED = 2): the
+time disarmed is on the ground, its end a landing (a charge when the level
+rose). A battery swap (`connected` going from false to true) is a reset
+event.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drone_energy.errors import ConfigError
+from drone_energy.logs.series import BatterySeries
+from msg_adapters.battery import OcvCurve, decode_percent
+
+#: vehicle_status.arming_state of an armed vehicle (PX4's vehicle_status_s::ARMING_STATE_ARMED).
+ARMED = 2
+US = 1000  # ns per microsecond
+
+
+def _field(data: dict, *names: str) -> np.ndarray | None:
+    for n in names:
+        if n in data:
+            return np.asarray(data[n])
+    return None
+
+
+def armed_intervals(times_us: np.ndarray, states: np.ndarray, end_us: int) -> list[tuple[int, int]]:
+    """[start, end) ns intervals where arming_state is ARMED."""
+    out: list[tuple[int, int]] = []
+    start: int | None = None
+    for t, st in zip(times_us.tolist(), states.tolist(), strict=True):
+        if st == ARMED and start is None:
+            start = int(t)
+        elif st != ARMED and start is not None:
+            out.append((start * US, int(t) * US))
+            start = None
+    if start is not None:
+        out.append((start * US, (int(end_us) + 1) * US))
+    return out
+
+
+def read(path: str | Path, ocv: OcvCurve | None = None) -> list[BatterySeries]:
+    from pyulog import ULog
+
+    ocv = ocv or OcvCurve()
+    try:
+        log = ULog(str(path), ["battery_status", "vehicle_status"])
+    except Exception as exc:  # noqa: BLE001 - pyulog raises several types on a bad file
+        raise ConfigError(f"{path}: not a readable ULog file ({type(exc).__name__}: {exc})") from None
+    flying = None
+    for d in log.data_list:
+        if d.name == "vehicle_status" and "arming_state" in d.data:
+            flying = armed_intervals(d.data["timestamp"], d.data["arming_state"], log.last_timestamp)
+    out = []
+    for d in sorted((d for d in log.data_list if d.name == "battery_status"), key=lambda d: d.multi_id):
+        t = np.asarray(d.data["timestamp"], dtype=np.int64)
+        remaining = _field(d.data, "remaining")
+        volt = _field(d.data, "voltage_v", "voltage_filtered_v")
+        if remaining is None and volt is None:
+            continue
+        pct, rejected = [], {}
+        for i in range(t.size):
+            frac = float(remaining[i]) if remaining is not None else math.nan
+            v = float(volt[i]) if volt is not None else math.nan
+            value, reason, _ = decode_percent(frac, v, ocv)
+            pct.append(math.nan if value is None else value)
+            if reason is not None:
+                rejected[reason] = rejected.get(reason, 0) + 1
+        resets = []
+        connected = _field(d.data, "connected")
+        if connected is not None:
+            c = connected.astype(bool)
+            resets = [(int(t[i]) * US, "battery swap") for i in range(1, c.size) if c[i] and not c[i - 1]]
+        out.append(BatterySeries(name=f"{Path(path).name}:battery_status[{d.multi_id}]", source="ulog",
+                                 stamps=t * US, percents=np.array(pct), flying=flying, resets=resets,
+                                 rejected=rejected))
+    return out
