@@ -195,6 +195,7 @@ def compute(policy: str, readings: int, repeats: int) -> dict:
     from std_msgs.msg import Float32
 
     from drone_energy.nodes.belief_node import BeliefNode
+    from drone_energy.risk import step_risk_one
     from msg_adapters.battery import fill_battery_state
     from msg_adapters.runtime import belief_msg
 
@@ -211,7 +212,7 @@ def compute(policy: str, readings: int, repeats: int) -> dict:
     def build(m) -> None:
         for d in node.process(m, 0):
             Float32(data=d.charge)
-            belief_msg(d)
+            belief_msg(d, *step_risk_one(node.controller.params, d.mean, d.var, d.charge))
 
     out = {"policy": policy}
     try:

@@ -1,10 +1,11 @@
 # belief_node parameters (defaults). README "ROS 2 runtime" documents each.
 # ros2 run drone_energy belief_node --ros-args -r __ns:=/drone_0 --params-file config/belief_node.yaml
+# On a drone set after_horizon: stationary (the default keeps missions equal to the offline evaluator).
 /**:
   ros__parameters:
     # YAML file with model: and solver: sections (empty: the embedded defaults)
     config: ''
-    # policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR
+    # policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR; a new value is loaded at run time and used from the next step [changeable at run time]
     policy: dp
     # seconds of header.stamp per model step; step = round((stamp - start) / step_period)
     step_period: 1.0
@@ -12,12 +13,22 @@
     mission_start: -1.0
     # a step with no reading by start + (step + miss_after) * step_period is taken predict-only (0: only when a later reading arrives)
     miss_after: 1.5
-    # consecutive predict-only steps that trigger the silence failsafe (charge to full)
+    # consecutive predict-only steps that trigger the silence failsafe (charge to full) [changeable at run time]
     silence_steps: 5
     # readings older than this many seconds on arrival are rejected as stale (0: no check)
     max_age: 0.0
     # a reading more than this many steps ahead is rejected (out_of_range stamp)
     max_gap_steps: 1000
+    # a stamp more than this many step periods ahead of (behind) the stamp clock, as estimated from the readings, is rejected as future_stamp (past_stamp); 0: no check (stamps only number the steps, e.g. a replay faster than real time)
+    max_lead_steps: 3.0
+    # that many future_stamp (past_stamp) readings in a row that agree mean the stamp clock jumped: re-sync on the last one
+    resync_after: 3
+    # most predict-only steps the watchdog takes at once; more overdue means the node clock jumped: re-sync
+    max_catchup_steps: 10
+    # from step T (the model horizon) on: policy (the policy goes on; a table uses its last row, as evaluate.simulate does, so long missions equal the offline evaluator), stationary (the infinite-horizon (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a drone) or idle (no more steps until reset_mission)
+    after_horizon: policy
+    # WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds this; 0: no warning [changeable at run time]
+    max_risk: 0.0
     # QoS of the battery_state subscription: sensor_data (best effort) or default (reliable)
     battery_qos: sensor_data
     # history depth of the battery_state subscription
@@ -30,5 +41,5 @@
     ocv_cell_voltage: [3.27, 3.61, 3.69, 3.71, 3.73, 3.75, 3.77, 3.79, 3.8, 3.82, 3.84, 3.85, 3.87, 3.91, 3.95, 3.98, 4.02, 4.08, 4.11, 4.15, 4.2]
     # volts per cell beyond the curve's ends still accepted (clamped to 0 or 100 %)
     ocv_margin: 0.1
-    # seconds between /diagnostics messages
+    # seconds between /diagnostics messages [changeable at run time]
     diagnostics_period: 1.0

@@ -10,7 +10,11 @@ Rules for imperfect input (documented in the README):
   inflated-variance columns, which charge earlier);
 * after `silence_steps` consecutive predict-only steps the controller enters
   the silence failsafe: it commands a charge to full (land and recharge now),
-  since the battery can no longer be tracked; one good reading ends it.
+  since the battery can no longer be tracked; one good reading ends it;
+* a step can also be forced into the failsafe (`decide(..., failsafe=True)`:
+  the belief node does so for an unhealthy battery);
+* from step T (the model horizon) on, `after_horizon` decides, when given (the
+  belief node passes the stationary (s, S) of `solver.solve_stationary`).
 """
 
 from __future__ import annotations
@@ -45,13 +49,15 @@ class DroneController:
     vectorized evaluator, without numpy's per-call overhead.
     """
 
-    def __init__(self, params: ModelParams, policy: Policy, silence_steps: int = 5, keep: bool = True) -> None:
+    def __init__(self, params: ModelParams, policy: Policy, silence_steps: int = 5, keep: bool = True,
+                 after_horizon: Policy | None = None) -> None:
         """`keep`: record every Decision in `decisions` (a long-running node passes False)."""
         if silence_steps < 1:
             raise ValueError(f"silence_steps must be >= 1, got {silence_steps}")
         self.params = params
         self.silence_steps = silence_steps
         self.keep = keep
+        self.after_horizon = after_horizon
         self.set_policy(policy)
         self.reset()
 
@@ -59,6 +65,12 @@ class DroneController:
         """Decide with `policy` from the next step on (a table reloaded at run time)."""
         self.policy = policy
         self._act_one = getattr(policy, "act_one", None)
+
+    def policy_at(self, t: int) -> Policy:
+        """The policy that decides step t (after_horizon from T on, when given)."""
+        if self.after_horizon is not None and t >= self.params.horizon:
+            return self.after_horizon
+        return self.policy
 
     def reset(self) -> None:
         """Start a new mission: the next call is step 0."""
@@ -76,8 +88,8 @@ class DroneController:
             return None
         return belief.Belief(np.array(self._mean), np.array(self._var))
 
-    def decide(self, reading: float | None) -> Decision:
-        """Take step `self.step` with this reading (None or NaN: missed) and advance."""
+    def decide(self, reading: float | None, failsafe: bool = False) -> Decision:
+        """Take step `self.step` with this reading (None or NaN: missed) and advance; `failsafe` forces it."""
         y = math.nan if reading is None else float(reading)
         accepted = math.isfinite(y)
         if self._mean is None:
@@ -85,14 +97,16 @@ class DroneController:
         else:
             mean, var = belief.step_one(self.params, self._mean, self._var, self.last_charge, y)
         self.missed_in_a_row = 0 if accepted else self.missed_in_a_row + 1
-        failsafe = self.missed_in_a_row >= self.silence_steps
+        failsafe = failsafe or self.missed_in_a_row >= self.silence_steps
+        policy = self.policy_at(self.step)
+        act_one = self._act_one if policy is self.policy else getattr(policy, "act_one", None)
         if failsafe:
             charge = clip_one(mean, FULL - mean)
-        elif self._act_one is not None:
-            charge = clip_one(mean, float(self._act_one(self.step, mean, var, y)))
+        elif act_one is not None:
+            charge = clip_one(mean, float(act_one(self.step, mean, var, y)))
         else:
             m = np.array(mean)
-            charge = float(clip_action(m, self.policy.act(self.step, m, np.array(var), np.array(y))))
+            charge = float(clip_action(m, policy.act(self.step, m, np.array(var), np.array(y))))
         d = Decision(self.step, y, accepted, mean, var, charge, self.missed_in_a_row, failsafe)
         self._mean, self._var = mean, var
         self.last_charge = charge

@@ -4,11 +4,14 @@ Rules (README "ROS 2 runtime", "Bad readings"):
 * `percentage` is a fraction in [0, 1]. When it is NaN or negative (MAVROS
   sends -0.01 for "unknown") the voltage is used instead, through an
   open-circuit-voltage curve (cells in series, a per-cell table).
-* A reading is rejected, with a reason from REJECT_REASONS, when neither field
+* A reading is rejected, with a reason from READING_REASONS, when neither field
   gives a usable value (`nan`), a field is infinite (`inf`), the percentage is
   above 1 or the per-cell voltage lies outside the curve by more than its
-  margin (`out_of_range`), it is older than the node's `max_age` (`stale`) or
-  its step was already taken (`out_of_order`).
+  margin (`out_of_range`), `present` is false (`not_present`: no pack, the
+  numbers mean nothing) or `power_supply_health` is neither UNKNOWN nor GOOD
+  (`unhealthy`: DEAD, OVERHEAT, OVERVOLTAGE, COLD, UNSPEC_FAILURE, a charger
+  timer; the belief node then commands the failsafe at once). The step clock's
+  reasons (stamps) are drone_energy.step_clock's.
 
 The sim_node's gauge is `gauge_fraction`: the reading clipped to [0, 100] %
 and rounded to float32, as the message field is. `gauge_channel` is that gauge
@@ -24,8 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Why a reading was not used; counted per reason in the node's diagnostics.
-REJECT_REASONS = ("nan", "inf", "out_of_range", "stale", "out_of_order")
+#: Why a reading's content was not used; counted per reason in the node's diagnostics.
+READING_REASONS = ("nan", "inf", "out_of_range", "not_present", "unhealthy")
+
+#: power_supply_health values that leave the reading usable: UNKNOWN (many drivers never set it) and GOOD.
+HEALTHY = (0, 1)
 
 #: A 1S LiPo open-circuit voltage curve (percent -> volts per cell), typical
 #: of published discharge curves at rest; configurable per node.
@@ -110,23 +116,26 @@ class Reading:
 
     stamp_ns: int  # header.stamp (the receive time when the stamp is zero)
     percent: float | None  # None: rejected
-    reason: str | None  # one of REJECT_REASONS, or None
+    reason: str | None  # one of READING_REASONS, or None
     source: str  # "percentage" or "voltage"
+    health: int = 1  # power_supply_health as sent
 
 
-def read_battery_state(msg, ocv: OcvCurve, now_ns: int, max_age_ns: int = 0) -> Reading:
+def read_battery_state(msg, ocv: OcvCurve, now_ns: int) -> Reading:
     """Decode and validate a sensor_msgs/BatteryState received at `now_ns`.
 
-    `max_age_ns` > 0 rejects readings whose stamp is older than that (`stale`);
-    out-of-order readings are the step clock's business (StepClock).
+    Stamps (which step, stale, out of order) are the step clock's business (drone_energy.step_clock).
     """
     stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
     if stamp == 0:
         stamp = now_ns  # an unstamped driver: take the arrival time
+    health = int(msg.power_supply_health)
+    if not msg.present:
+        return Reading(stamp, None, "not_present", "present", health)
+    if health not in HEALTHY:
+        return Reading(stamp, None, "unhealthy", "power_supply_health", health)
     percent, reason, source = decode_percent(float(msg.percentage), float(msg.voltage), ocv)
-    if reason is None and max_age_ns > 0 and now_ns - stamp > max_age_ns:
-        percent, reason = None, "stale"
-    return Reading(stamp, percent, reason, source)
+    return Reading(stamp, percent, reason, source, health)
 
 
 def fill_battery_state(msg, stamp_ns: int, fraction: float, voltage: float, frame_id: str = "") -> None:
@@ -141,41 +150,3 @@ def fill_battery_state(msg, stamp_ns: int, fraction: float, voltage: float, fram
     msg.power_supply_health = msg.POWER_SUPPLY_HEALTH_GOOD
     msg.power_supply_technology = msg.POWER_SUPPLY_TECHNOLOGY_LIPO
     msg.present = True
-
-
-class StepClock:
-    """Maps reading stamps to mission steps: step = round((stamp - start) / period).
-
-    The start is the `start_ns` given, else the stamp of the first reading of
-    the mission. A reading whose step was already taken is out of order; a
-    reading whose step lies more than `max_gap` steps ahead is out of range
-    (a bogus stamp must not make the node take a million predict-only steps).
-    """
-
-    def __init__(self, period_ns: int, start_ns: int | None = None, max_gap: int = 1000) -> None:
-        if period_ns <= 0:
-            raise ValueError(f"step period must be > 0, got {period_ns} ns")
-        self.period_ns = int(period_ns)
-        self.fixed_start = start_ns
-        self.max_gap = max_gap
-        self.reset()
-
-    def reset(self) -> None:
-        self.start_ns: int | None = self.fixed_start
-
-    def step_of(self, stamp_ns: int, next_step: int) -> tuple[int | None, str | None]:
-        """(step, None) for a usable stamp, or (None, reason)."""
-        if self.start_ns is None:
-            self.start_ns = stamp_ns
-        step = (stamp_ns - self.start_ns + self.period_ns // 2) // self.period_ns
-        if step < next_step:
-            return None, "out_of_order"
-        if step > next_step + self.max_gap:
-            return None, "out_of_range"
-        return int(step), None
-
-    def deadline_ns(self, step: int, after: float) -> int | None:
-        """When step `step` counts as missed: start + (step + after) * period."""
-        if self.start_ns is None:
-            return None
-        return self.start_ns + int(round((step + after) * self.period_ns))

@@ -3,7 +3,7 @@
 `belief` and `true_level` are std_msgs/Float64MultiArray with one dimension
 whose label lists the fields, so any tool can parse them by name:
 
-    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe
+    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe|risk_critical|risk_failure
     true_level:  step|level|reading|cost
 
 These layouts are a published interface (README "ROS 2 runtime"): append new
@@ -19,7 +19,8 @@ from collections.abc import Mapping, Sequence
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe")
+BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe",
+                 "risk_critical", "risk_failure")
 TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")
 
 
@@ -33,24 +34,29 @@ def _pack(fields: tuple[str, ...], values: Sequence[float]) -> Float64MultiArray
     return Float64MultiArray(layout=_layout(fields), data=[float(v) for v in values])
 
 
-def _unpack(fields: Sequence[str], msg: Float64MultiArray) -> dict[str, float]:
+def _unpack(fields: Sequence[str], msg: Float64MultiArray, required: int | None = None) -> dict[str, float]:
+    """{name: value}; the first `required` fields must be there (older messages lack the appended ones)."""
     label = msg.layout.dim[0].label if msg.layout.dim else ""
     names = label.split("|") if label else list(fields)
-    if list(names[: len(fields)]) != list(fields) or len(msg.data) < len(fields):
+    n = max(required or len(fields), min(len(names), len(fields)))
+    if list(names[:n]) != list(fields[:n]) or len(msg.data) < n:
         raise ValueError(f"unexpected layout {label!r} with {len(msg.data)} values (expected {'|'.join(fields)})")
     return dict(zip(names, msg.data, strict=False))
 
 
-def belief_msg(decision) -> Float64MultiArray:
-    """An onboard.Decision as the `belief` topic's message."""
+def belief_msg(decision, risk_critical: float = math.nan, risk_failure: float = math.nan) -> Float64MultiArray:
+    """An onboard.Decision as the `belief` topic's message, with the step's risk (risk.step_risk_one)."""
     d = decision
     return _pack(BELIEF_FIELDS, (d.step, d.mean, d.var, d.charge, 1.0 if d.accepted else 0.0,
-                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0))
+                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0, risk_critical, risk_failure))
 
 
 def parse_belief(msg: Float64MultiArray) -> dict[str, float]:
-    """The `belief` message as {field: value}; `step` is exact (an integer in a float64)."""
-    return _unpack(BELIEF_FIELDS, msg)
+    """The `belief` message as {field: value}; `step` is exact (an integer in a float64).
+
+    Messages recorded before the risk fields were appended have the first 8 fields only.
+    """
+    return _unpack(BELIEF_FIELDS, msg, required=8)
 
 
 def true_level_msg(step: int, level: float, reading: float, cost: float) -> Float64MultiArray:

@@ -1,4 +1,4 @@
-"""msg_adapters.battery: percent decoding, the OCV fallback, validation, the step clock."""
+"""msg_adapters.battery: percent decoding, the OCV fallback, validation (present, health)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from sensor_msgs.msg import BatteryState
 
 from msg_adapters.battery import (
     OcvCurve,
-    StepClock,
     decode_percent,
     fill_battery_state,
     gauge_channel,
@@ -70,27 +69,20 @@ def test_gauge_is_float32_of_the_clipped_fraction():
     assert decode_percent(msg.percentage, msg.voltage, OCV)[0] == gauge_channel(y)[2]
 
 
-def test_read_battery_state_stamps_and_staleness():
+def test_read_battery_state_stamps_presence_and_health():
     msg = BatteryState()
     fill_battery_state(msg, 10_500_000_000, 0.5, 15.0)
-    r = read_battery_state(msg, OCV, now_ns=11_000_000_000, max_age_ns=1_000_000_000)
+    r = read_battery_state(msg, OCV, now_ns=11_000_000_000)
     assert (r.stamp_ns, r.percent, r.reason) == (10_500_000_000, 50.0, None)
-    r = read_battery_state(msg, OCV, now_ns=12_000_000_000, max_age_ns=1_000_000_000)
-    assert (r.percent, r.reason) == (None, "stale")
     fill_battery_state(msg, 0, 0.5, 15.0)  # unstamped: the arrival time is the stamp
-    assert read_battery_state(msg, OCV, now_ns=7, max_age_ns=1).stamp_ns == 7
-
-
-def test_step_clock():
-    clock = StepClock(period_ns=100, max_gap=10)
-    assert clock.deadline_ns(0, 1.5) is None  # no mission yet
-    assert clock.step_of(1000, 0) == (0, None)  # the first reading is step 0
-    assert clock.step_of(1149, 1) == (1, None)  # rounds to the nearest step
-    assert clock.step_of(1151, 1) == (2, None)
-    assert clock.step_of(1100, 2) == (None, "out_of_order")
-    assert clock.step_of(1000 + 100 * 13, 2) == (None, "out_of_range")
-    assert clock.deadline_ns(3, 1.5) == 1450
-    clock.reset()
-    assert clock.step_of(5000, 0) == (0, None)
-    fixed = StepClock(period_ns=100, start_ns=0)
-    assert fixed.step_of(1000, 0) == (10, None)
+    assert read_battery_state(msg, OCV, now_ns=7).stamp_ns == 7
+    msg.present = False  # the default of a bare BatteryState(): no pack, the numbers mean nothing
+    r = read_battery_state(msg, OCV, now_ns=7)
+    assert (r.percent, r.reason) == (None, "not_present")
+    msg.present = True
+    msg.power_supply_health = msg.POWER_SUPPLY_HEALTH_UNKNOWN  # many drivers never set it: usable
+    assert read_battery_state(msg, OCV, now_ns=7).percent == 50.0
+    for bad in (msg.POWER_SUPPLY_HEALTH_DEAD, msg.POWER_SUPPLY_HEALTH_OVERHEAT, msg.POWER_SUPPLY_HEALTH_UNSPEC_FAILURE):
+        msg.power_supply_health = bad
+        r = read_battery_state(msg, OCV, now_ns=7)
+        assert (r.percent, r.reason, r.health) == (None, "unhealthy", bad)

@@ -7,12 +7,21 @@ from pathlib import Path
 import pytest
 import yaml
 
-from drone_energy.nodes.belief_node import PARAMETERS as BELIEF_PARAMETERS
+from drone_energy.nodes.belief_node import PARAMETERS as BELIEF
 from drone_energy.nodes.mavlink_bridge import PARAMETERS as BRIDGE
-from sim.sim_node import PARAMETERS as SIM_PARAMETERS
+from sim.sim_node import PARAMETERS as SIM
 
 REPO = Path(__file__).resolve().parent.parent
-BRIDGE_PARAMETERS = tuple((name, default, text) for name, (default, text) in BRIDGE.items())
+
+
+def triples(table) -> tuple:
+    """(name, default, description) of a recipe table (drone_energy.nodes.recipe.Param) or a name -> pair dict."""
+    if isinstance(table, dict):
+        return tuple((name, default, text) for name, (default, text) in table.items())
+    return tuple((p.name, p.default, p.description) for p in table)
+
+
+BELIEF_PARAMETERS, SIM_PARAMETERS, BRIDGE_PARAMETERS = triples(BELIEF), triples(SIM), triples(BRIDGE)
 
 
 @pytest.mark.parametrize(("params", "file"), [(BELIEF_PARAMETERS, "belief_node.yaml"), (SIM_PARAMETERS, "sim_node.yaml"),

@@ -57,7 +57,8 @@ def battery(stamp_ns: int, percentage: float, voltage: float) -> BatteryState:
 
 
 def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(probe, procs):
-    node = start_belief_node(procs, "/drone_0", "battery_qos:=default", "miss_after:=0.0", "max_age:=10.0",
+    # Published in a burst, like a replay faster than real time: stamps only number the steps (max_lead_steps 0).
+    node = start_belief_node(procs, "/drone_0", "battery_qos:=default", "miss_after:=0.0", "max_lead_steps:=0.0",
                              "diagnostics_period:=0.2")
     pub = probe.node.create_publisher(BatteryState, "/drone_0/battery_state", QoSProfile(depth=100))
     beliefs = probe.collect(Float64MultiArray, "/drone_0/belief")
@@ -71,8 +72,8 @@ def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(p
 
     # (step, percentage, voltage, what the node must make of it)
     sequence = [
-        (0, 0.52, NAN, "stale"),  # 20 s old: rejected, step 0 predict-only (its stamp still starts the mission)
-        (1, 0.50, NAN, "stale"),
+        (0, 0.52, NAN, "ok"),  # 20 s old: its stamp starts the mission and its delay is the stamp clock's offset
+        (1, 0.50, NAN, "ok"),
         (12, 0.47, NAN, "ok"),  # steps 2..11 never came: predict-only (and the silence failsafe)
         (13, 0.4433, NAN, "ok"),
         (14, NAN, 4 * 3.80, "volt"),  # percentage unknown: the OCV curve
@@ -83,8 +84,8 @@ def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(p
         (19, NAN, INF, "inf"),
         (20, 1.2, 15.0, "out_of_range"),
         (21, NAN, 30.0, "out_of_range"),
-        (21, 0.30, NAN, "out_of_order"),  # its step was taken: dropped
-        (19, 0.30, NAN, "out_of_order"),
+        (21, 0.30, NAN, "extra"),  # another reading for the step just taken: not used, not a rejection
+        (19, 0.30, NAN, "out_of_order"),  # an older step: dropped
         (21 + 5000, 0.30, NAN, "out_of_range"),  # absurd stamp, beyond max_gap_steps: dropped
         (22, 0.31, NAN, "ok"),
         (25, 0.29, NAN, "ok"),  # steps 23, 24 missing
@@ -99,7 +100,7 @@ def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(p
     for step, pct, volt, kind in sequence:
         stamp = base + step * SEC + (SEC // 4 if step % 3 == 1 else 0)  # off-grid stamps round to the step
         pub.publish(battery(stamp, pct, volt))
-        if kind in ("out_of_order",) or step > 1000:
+        if kind in ("out_of_order", "extra") or step > 1000:
             continue
         while controller.step < step:
             controller.decide(None)
@@ -128,7 +129,8 @@ def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(p
 
     level, values = probe.wait(final_diag, 10, "diagnostics of the last step")
     assert {k: int(values[f"rejected_{k}"]) for k in ("nan", "inf", "out_of_range", "stale", "out_of_order")} == {
-        "nan": 2, "inf": 2, "out_of_range": 3, "stale": 2, "out_of_order": 2}
+        "nan": 2, "inf": 2, "out_of_range": 3, "stale": 0, "out_of_order": 1}
+    assert int(values["extra"]) == 1
     assert int(values["missed_steps"]) == 12 and int(values["accepted"]) == sum(
         k in ("ok", "volt") for _, _, _, k in sequence)
     assert float(values["mean"]) == controller.decisions[-1].mean and "s" in values and "S" in values

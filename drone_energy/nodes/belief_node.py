@@ -1,17 +1,21 @@
 """belief_node: one drone's Kalman belief and recharge policy over ROS 2.
 
 A thin shell: BatteryState -> msg_adapters.battery (percent or reject) ->
-onboard.DroneController (belief + policy) -> recharge_cmd, belief,
-/diagnostics. Topics, parameters and the step rules are in README
+drone_energy.step_clock (which step) -> onboard.DroneController (belief +
+policy) -> recharge_cmd, belief (with the step's risk), /diagnostics.
+Topics, parameters, the step clock and what each fault does are in README
 "ROS 2 runtime".
 """
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockChange, ClockType, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import BatteryState
@@ -19,6 +23,7 @@ from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from drone_energy.commands.common import load_file
+from drone_energy.nodes.belief_status import Throttle, Window, verdict
 from drone_energy.nodes.recipe import (
     Param,
     at_least,
@@ -32,14 +37,16 @@ from drone_energy.nodes.recipe import (
     show_readonly,
 )
 from drone_energy.onboard import Decision, DroneController
-from drone_energy.policies import policy_from_spec
+from drone_energy.policies import FailsafePolicy, StaticPolicy, TablePolicy, policy_from_spec
+from drone_energy.risk import step_risk_one
+from drone_energy.solver import solve_stationary
+from drone_energy.step_clock import StepClock
 from msg_adapters.battery import (
     DEFAULT_CELLS,
     DEFAULT_OCV_CELL_VOLTAGE,
     DEFAULT_OCV_PERCENT,
-    REJECT_REASONS,
+    READING_REASONS,
     OcvCurve,
-    StepClock,
     read_battery_state,
 )
 from msg_adapters.runtime import belief_msg, diagnostic_status
@@ -60,6 +67,20 @@ PARAMETERS: tuple[Param, ...] = (
           non_negative),
     Param("max_gap_steps", 1000, "a reading more than this many steps ahead is rejected (out_of_range stamp)",
           at_least(1)),
+    Param("max_lead_steps", 3.0, "a stamp more than this many step periods ahead of (behind) the stamp clock, as "
+          "estimated from the readings, is rejected as future_stamp (past_stamp); 0: no check (stamps only number "
+          "the steps, e.g. a replay faster than real time)", non_negative),
+    Param("resync_after", 3, "that many future_stamp (past_stamp) readings in a row that agree mean the stamp clock "
+          "jumped: re-sync on the last one", at_least(1)),
+    Param("max_catchup_steps", 10, "most predict-only steps the watchdog takes at once; more overdue means the node "
+          "clock jumped: re-sync", at_least(1)),
+    Param("after_horizon", "policy", "from step T (the model horizon) on: policy (the policy goes on; a table uses its "
+          "last row, as evaluate.simulate does, so long missions equal the offline evaluator), stationary (the "
+          "infinite-horizon (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a "
+          "drone) or idle (no more steps until reset_mission)", one_of("policy", "stationary", "idle")),
+    Param("max_risk", 0.0, "WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds this; 0: no warning",
+          either(equal_to(0.0), lambda v: None if 0 < v < 1 else "", message="must be 0 or in (0, 1)"),
+          dynamic=True),
     Param("battery_qos", "sensor_data", "QoS of the battery_state subscription: sensor_data (best effort) or default "
           "(reliable)", one_of("sensor_data", "default")),
     Param("qos_depth", 10, "history depth of the battery_state subscription", at_least(1)),
@@ -71,6 +92,23 @@ PARAMETERS: tuple[Param, ...] = (
     Param("diagnostics_period", 1.0, "seconds between /diagnostics messages", at_least(0.05), dynamic=True),
 )
 
+#: Rejection reasons counted in /diagnostics (`rejected_<reason>`): the reading's content, its stamp, the node.
+REJECT_REASONS = (*READING_REASONS, "future_stamp", "past_stamp", "out_of_order", "stale", "no_clock")
+
+#: A node clock jump of more than this many steps (sim time restarted, use_sim_time switched) re-syncs.
+JUMP_STEPS = 5
+
+#: Short explanations for the first log line of each rejection kind.
+WHY = {
+    "nan": "no usable percentage or voltage", "inf": "an infinite field",
+    "out_of_range": "a value off the scale or a stamp beyond max_gap_steps", "not_present": "present is false",
+    "unhealthy": "power_supply_health is not GOOD: failsafe at once",
+    "future_stamp": "its stamp runs ahead of the stamp clock (max_lead_steps)",
+    "past_stamp": "its stamp lags behind the stamp clock (max_lead_steps)",
+    "out_of_order": "its step was taken already", "stale": "it arrived later than max_age",
+    "no_clock": "use_sim_time is true and no /clock has arrived",
+}
+
 
 class BeliefNode(Node):
     def __init__(self, **kwargs) -> None:
@@ -79,14 +117,22 @@ class BeliefNode(Node):
         params, self.solver_options = load_file(p["config"])
         show_readonly(self, "model", params.to_dict(), "model parameter (from `config`; read-only)")
         self.policy = policy_from_spec(p["policy"], params, self.solver_options)
-        self.controller = DroneController(params, self.policy, silence_steps=p["silence_steps"], keep=False)
+        self.idle_after_horizon = p["after_horizon"] == "idle"
+        self.stationary = TablePolicy.from_solution(solve_stationary(params), name="stationary") \
+            if p["after_horizon"] == "stationary" else None
+        self.controller = DroneController(params, self.policy, silence_steps=p["silence_steps"], keep=False,
+                                          after_horizon=self._after_horizon(self.policy))
         self.ocv = OcvCurve(p["ocv_cells"], tuple(p["ocv_percent"]), tuple(p["ocv_cell_voltage"]), p["ocv_margin"])
         period = p["step_period"]
+        self.period_ns = int(round(period * 1e9))
         start = p["mission_start"]
-        self.steps = StepClock(int(round(period * 1e9)), int(round(start * 1e9)) if start >= 0 else None,
-                               max_gap=p["max_gap_steps"])
+        self.steps = StepClock(self.period_ns, int(round(start * 1e9)) if start >= 0 else None,
+                               max_gap=p["max_gap_steps"], max_lead=p["max_lead_steps"], confirm=p["resync_after"])
         self.miss_after = p["miss_after"]
         self.max_age_ns = int(round(p["max_age"] * 1e9))
+        self.max_catchup = p["max_catchup_steps"]
+        self.max_risk = p["max_risk"]
+        self.log_once = Throttle(time.monotonic)
         self._reset_counters()
 
         qos_name = p["battery_qos"]
@@ -106,14 +152,24 @@ class BeliefNode(Node):
         # not wake up between readings (a polling watchdog put its wake-ups into the reading-to-command tail).
         self.watchdog = self.create_timer(period, self.on_watchdog, clock=steady)
         self.watchdog.cancel()
-        # Never re-armed sooner than the old polling period: steps long past (e.g. virtual stamps with
-        # miss_after > 0) are caught up max_gap_steps per wake-up at that pace, not in a busy loop.
+        # Never re-armed sooner than the old polling period: steps long past are caught up
+        # max_catchup_steps per wake-up at that pace, not in a busy loop.
         self.watchdog_min_wait_ns = int(round(min(0.05, period / 4) * 1e9))
         self.diag_timer = self.create_timer(p["diagnostics_period"], self.publish_diagnostics, clock=steady)
+        # use_sim_time switched, sim time restarted, a jump of more than JUMP_STEPS steps: deadlines restart from now.
+        self._jump = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=JUMP_STEPS * self.period_ns),
+                          min_backward=Duration(nanoseconds=-JUMP_STEPS * self.period_ns), on_clock_change=True),
+            post_callback=self.on_clock_jump)
         self._arm_watchdog(self.get_clock().now().nanoseconds)  # a fixed mission_start has deadlines already
         self.get_logger().info(
-            f"policy {self.policy.name}, step_period {period} s, battery_qos {qos_name}; waiting for battery_state"
+            f"policy {self.policy.name}, step_period {period} s, battery_qos {qos_name}, after the horizon "
+            f"{p['after_horizon']}; waiting for battery_state"
         )
+
+    def _after_horizon(self, policy):
+        # Time-invariant rules go on as they are; a time-dependent policy hands over to the stationary table.
+        return None if isinstance(policy, (StaticPolicy, FailsafePolicy)) else self.stationary  # None: unchanged
 
     def on_parameters(self, changed: dict[str, object]) -> None:
         """The run-time changeable parameters (PARAMETERS with dynamic=True); raising refuses the change."""
@@ -121,8 +177,11 @@ class BeliefNode(Node):
             policy = policy_from_spec(str(changed["policy"]), self.controller.params, self.solver_options)
             self.policy = policy
             self.controller.set_policy(policy)
+            self.controller.after_horizon = self._after_horizon(policy)
         if "silence_steps" in changed:
             self.controller.silence_steps = int(changed["silence_steps"])
+        if "max_risk" in changed:
+            self.max_risk = float(changed["max_risk"])
         if "diagnostics_period" in changed:
             self.destroy_timer(self.diag_timer)
             self.diag_timer = self.create_timer(float(changed["diagnostics_period"]), self.publish_diagnostics,
@@ -131,10 +190,19 @@ class BeliefNode(Node):
     def _reset_counters(self) -> None:
         self.received = 0
         self.accepted = 0
+        self.extra = 0  # more readings for a step already taken (oversampling): not rejections
+        self.after_horizon_readings = 0
         self.rejected = dict.fromkeys(REJECT_REASONS, 0)
+        self.window = Window()
+        self.last_reason: str | None = None  # why the last step was predict-only
         self.missed_steps = 0  # predict-only steps with no reading at all (gaps, watchdog)
         self.last: Decision | None = None
-        self.last_reading_ns: int | None = None
+        self.last_risk = (math.nan, math.nan)
+        self.last_reading_at: float | None = None  # steady time
+        self.in_failsafe = False
+        self.unhealthy = False
+        self.no_clock = False
+        self.resyncs_seen = self.steps.resyncs
 
     # ------------------------------------------------------------ callbacks
 
@@ -147,45 +215,121 @@ class BeliefNode(Node):
     def _arm_watchdog(self, now_ns: int) -> None:
         """Wake at the deadline of the step we wait for (none before the step clock has a start)."""
         deadline = self.steps.deadline_ns(self.controller.step, self.miss_after) if self.miss_after > 0 else None
-        if deadline is None:
+        if deadline is None or self._idle():
             self.watchdog.cancel()
             return
         self.watchdog.timer_period_ns = max(self.watchdog_min_wait_ns, deadline - now_ns)
         self.watchdog.reset()
 
+    def _idle(self) -> bool:
+        return self.idle_after_horizon and self.controller.step >= self.controller.params.horizon
+
+    def _sim_time_without_clock(self, now_ns: int) -> bool:
+        clock = self.get_clock()
+        missing = now_ns == 0 and clock.ros_time_is_active
+        if missing and not self.no_clock:
+            self.get_logger().error("use_sim_time is true and no /clock has arrived: not stepping until it does")
+        elif self.no_clock and not missing:
+            self.get_logger().info("/clock arrived: stepping again")
+        self.no_clock = missing
+        return missing
+
+    def _reject(self, reason: str) -> None:
+        self.rejected[reason] += 1
+        self.window.rejected[reason] += 1
+        self.log_once(reason, self.get_logger().warning,
+                      f"reading rejected ({reason}: {WHY[reason]}); {self.rejected[reason]} so far")
+
     def process(self, msg: BatteryState, now_ns: int) -> list[Decision]:
         """The callback's computation: adapt, validate, step; the decisions to publish, in order."""
         self.received += 1
-        self.last_reading_ns = now_ns
-        r = read_battery_state(msg, self.ocv, now_ns, self.max_age_ns)
-        step, why = self.steps.step_of(r.stamp_ns, self.controller.step)
-        if step is None:
-            self.rejected[why] += 1  # its step is past (or absurd): no step is taken
+        self.window.received += 1
+        self.last_reading_at = time.monotonic()
+        if self._sim_time_without_clock(now_ns):
+            self._reject("no_clock")
             return []
+        if self._idle():
+            self.after_horizon_readings += 1
+            return []
+        r = read_battery_state(msg, self.ocv, now_ns)
+        step, why = self.steps.place(r.stamp_ns, now_ns, self.controller.step)
+        if self.steps.resyncs != self.resyncs_seen:
+            self.resyncs_seen = self.steps.resyncs
+            self.get_logger().warning(f"re-sync at step {self.controller.step}: {self.steps.last_resync}; this "
+                                      "reading takes the step")
+        if step is None:
+            if why == "extra":
+                self.extra += 1
+            else:
+                self._reject(why)
+            return []
+        reason = r.reason
+        if reason is None and self.max_age_ns and self.steps.excess_delay_ns(r.stamp_ns, now_ns) > self.max_age_ns:
+            reason = "stale"
         out = []
         while self.controller.step < step:
             self.missed_steps += 1
+            self.last_reason = None
             out.append(self.controller.decide(None))
-        if r.reason is not None:
-            self.rejected[r.reason] += 1
+        self.last_reason = reason
+        self.unhealthy = reason == "unhealthy"
+        if reason is not None:
+            self._reject(reason)
         else:
             self.accepted += 1
-        out.append(self.controller.decide(r.percent))
+            self.window.accepted += 1
+        out.append(self.controller.decide(r.percent, failsafe=self.unhealthy))
         return out
 
     def publish_decision(self, d: Decision) -> None:
         self.last = d
         self.cmd_pub.publish(Float32(data=d.charge))  # the command first: it is what the bridge waits for
-        self.belief_pub.publish(belief_msg(d))
+        risk = self.last_risk = step_risk_one(self.controller.params, d.mean, d.var, d.charge)
+        self.belief_pub.publish(belief_msg(d, *risk))
+        if d.failsafe != self.in_failsafe:
+            self.in_failsafe = d.failsafe
+            if d.failsafe:
+                why = "unhealthy battery" if self.unhealthy else f"{d.missed_in_a_row} steps without a usable reading"
+                self.get_logger().warning(f"failsafe ON at step {d.step} ({why}): charging to full")
+            else:
+                self.get_logger().info(f"failsafe OFF at step {d.step}: reading accepted")
+        if self.max_risk > 0 and risk[0] > self.max_risk:
+            self.log_once("risk", self.get_logger().warning,
+                          f"step {d.step}: risk P(level < x_safe) = {risk[0]:.3g} above max_risk {self.max_risk:g}"
+                          + ("" if d.accepted else " (predict-only step)"))
 
     def on_watchdog(self) -> None:
         now = self.get_clock().now().nanoseconds
-        for _ in range(self.steps.max_gap):
+        if self._sim_time_without_clock(now):
+            self.watchdog.cancel()  # the jump callback re-arms it when /clock comes
+            return
+        for k in range(self.max_catchup + 1):
             deadline = self.steps.deadline_ns(self.controller.step, self.miss_after)
-            if deadline is None or now < deadline:
+            if deadline is None or now < deadline or self._idle():
+                break
+            if k == self.max_catchup:  # still overdue: the node clock jumped ahead
+                self.steps.resync(now, self.controller.step, self.miss_after)
+                self.resyncs_seen = self.steps.resyncs
+                self.get_logger().warning(
+                    f"re-sync at step {self.controller.step}: the node clock is {(now - deadline) / 1e9:.1f} s past "
+                    f"the step deadline; took {self.max_catchup} predict-only steps at once (max_catchup_steps), "
+                    "the next reading takes the next step")
                 break
             self.missed_steps += 1
+            self.last_reason = None
             self.publish_decision(self.controller.decide(None))
+        self._arm_watchdog(now)
+
+    def on_clock_jump(self, jump) -> None:
+        now = self.get_clock().now().nanoseconds
+        if not self.steps.resync(now, self.controller.step, self.miss_after):
+            self._arm_watchdog(now)
+            return  # no mission yet: nothing to re-sync
+        self.resyncs_seen = self.steps.resyncs
+        changed = jump.clock_change in (ClockChange.ROS_TIME_ACTIVATED, ClockChange.ROS_TIME_DEACTIVATED)
+        what = "time source changed (use_sim_time)" if changed else f"jumped {jump.delta.nanoseconds / 1e9:+.1f} s"
+        self.get_logger().warning(f"re-sync at step {self.controller.step}: the node clock {what}; the next reading "
+                                  "takes the next step")
         self._arm_watchdog(now)
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -204,27 +348,31 @@ class BeliefNode(Node):
     def publish_diagnostics(self) -> None:
         d = self.last
         values: dict[str, object] = {"policy": self.policy.name, "step": self.controller.step,
-                                     "readings": self.received, "accepted": self.accepted,
-                                     "missed_steps": self.missed_steps}
+                                     "readings": self.received, "accepted": self.accepted, "extra": self.extra,
+                                     "missed_steps": self.missed_steps, "resyncs": self.steps.resyncs,
+                                     "after_horizon_readings": self.after_horizon_readings}
         values.update({f"rejected_{k}": v for k, v in self.rejected.items()})
-        if d is None:
-            level, message = "WARN", "waiting for battery readings"
-        else:
+        if self.steps.offset_ns is not None:
+            values["stamp_offset"] = self.steps.offset_ns / 1e9  # node clock - stamp of a prompt reading (s)
+        if d is not None:
             values.update({"mean": d.mean, "variance": d.var, "charge": d.charge,
-                           "missed_in_a_row": d.missed_in_a_row, "failsafe": d.failsafe})
-            thresholds = getattr(self.policy, "thresholds", None)
+                           "missed_in_a_row": d.missed_in_a_row, "failsafe": d.failsafe,
+                           "risk_critical": self.last_risk[0], "risk_failure": self.last_risk[1],
+                           "max_risk": self.max_risk})
+            thresholds = getattr(self.controller.policy_at(d.step), "thresholds", None)
             if thresholds is not None:
                 s, S = thresholds(d.step, d.var)
                 values.update({"s": float(s), "S": float(S)})
-            x_safe = self.controller.params.x_safe
-            if d.failsafe:
-                level, message = "ERROR", f"silence failsafe: {d.missed_in_a_row} steps without a usable reading"
-            elif not d.accepted:
-                level, message = "WARN", f"step {d.step} predict-only (reading missing or rejected)"
-            elif d.mean < x_safe:
-                level, message = "WARN", f"belief mean {d.mean:.1f} % below x_safe {x_safe:g} %"
-            else:
-                level, message = "OK", f"step {d.step}: belief {d.mean:.1f} % (var {d.var:.2f})"
+        silent = time.monotonic() - self.last_reading_at if self.last_reading_at is not None else 0.0
+        horizon = self.controller.params.horizon
+        level, message = verdict(
+            no_clock=self.no_clock, decided=d is not None, step=d.step if d else 0, accepted=bool(d and d.accepted),
+            failsafe=bool(d and d.failsafe), missed_in_a_row=d.missed_in_a_row if d else 0,
+            unhealthy=self.unhealthy, last_reason=self.last_reason, window=self.window,
+            idle_at=horizon if self._idle() else None, silent_for=silent,
+            silent_limit=max(2.0 * self.period_ns / 1e9, 2.0), mean=d.mean if d else math.nan,
+            x_safe=self.controller.params.x_safe, risk=self.last_risk[0], max_risk=self.max_risk)
+        self.window = Window()
         ns = self.get_namespace()
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
