@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from drone_energy.actor_runtime import load_spec as actor_spec
-from drone_energy.errors import PolicyFileError
+from drone_energy.errors import ConfigError, PolicyFileError
 from drone_energy.model import FULL, ModelParams, clip_action, clip_one
 from drone_energy.policy_files import document_params, read_document
 from drone_energy.solver import Solution
@@ -60,10 +60,13 @@ class TablePolicy:
     name: str = "dp"
     value: float | None = None
     method: str = ""
+    #: The safety constraint the table was solved under (None: the paper's objective), see `constraint_of`.
+    constraint: dict | None = None
 
     @classmethod
     def from_solution(cls, sol: Solution, name: str = "dp") -> TablePolicy:
-        return cls(np.array(sol.s), np.array(sol.S), np.array(sol.var_levels), sol.params, name, sol.value, sol.method)
+        return cls(np.array(sol.s), np.array(sol.S), np.array(sol.var_levels), sol.params, name, sol.value,
+                   sol.method, constraint_of(sol))
 
     def thresholds(self, t: np.ndarray | int, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(s, S) that apply at step t to beliefs of variance var."""
@@ -116,6 +119,7 @@ class TablePolicy:
             "model": self.params.to_dict(),
             "model_hash": self.params.hash(),
             "value": self.value,
+            "constraint": self.constraint,
             "s": enc(self.s),
             "S": enc(self.S),
             "var_levels": enc(self.var_levels),
@@ -144,7 +148,39 @@ class TablePolicy:
             raise PolicyFileError(f"{path}: corrupted policy file (S or var_levels not finite or above 100)")
         s = np.where(np.isnan(s), -np.inf, s)
         value = doc.get("value")
-        return cls(s, S, v, params, name=path.name, value=value, method=str(doc.get("method", "")))
+        constraint = doc.get("constraint")
+        eps = constraint.get("max_risk") if isinstance(constraint, dict) else None
+        if not (constraint is None or isinstance(constraint, dict)) or not (
+                eps is None or (isinstance(eps, (int, float)) and 0 < eps < 1)):
+            raise PolicyFileError(f"{path}: corrupted policy file (constraint must be null or a mapping "
+                                  "with max_risk in (0, 1))")
+        return cls(s, S, v, params, name=path.name, value=value, method=str(doc.get("method", "")),
+                   constraint=constraint)
+
+    @property
+    def max_risk(self) -> float | None:
+        """The per-step chance-constraint level eps the table was solved for (None: unconstrained)."""
+        return None if not self.constraint else self.constraint.get("max_risk")
+
+
+def constraint_of(sol: Solution) -> dict | None:
+    """The `constraint` record of a table file, from the solver's info (README "Safety")."""
+    info = sol.info
+    if "max_risk" in info:
+        return {
+            "kind": "per-step chance constraint",
+            "definition": "P(x_t + a_t - D_t < x_safe | belief N(m_t, sigma_t^2)) <= max_risk at every step",
+            "max_risk": info["max_risk"],
+            "z_min": [float(v) for v in np.asarray(info["z_min"])[:, 0]],
+        }
+    if "risk_price" in info:
+        return {
+            "kind": "mission risk budget (Lagrangian)",
+            "definition": "E[critical events per mission] <= risk_budget; step cost + risk_price * P(critical)",
+            "risk_price": info["risk_price"],
+            **{k: info[k] for k in ("risk_budget", "expected_critical_events") if k in info},
+        }
+    return None
 
 
 @dataclass
@@ -210,6 +246,29 @@ def _failsafe(arg: str, params: ModelParams) -> FailsafePolicy:
     return FailsafePolicy(float(arg))
 
 
+def _risk(arg: str, params: ModelParams) -> TablePolicy:
+    """The exact table under the per-step chance constraint at eps (README "Safety")."""
+    from drone_energy.risk import check_eps
+    from drone_energy.solver import solve_exact
+
+    eps = float(arg)
+    try:
+        check_eps(eps)
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
+    return TablePolicy.from_solution(solve_exact(params, max_risk=eps), name=f"risk:{arg}")
+
+
+def _budget(arg: str, params: ModelParams) -> TablePolicy:
+    """The cheapest table with at most K expected critical events per mission (Lagrangian search)."""
+    from drone_energy.safety import solve_budget
+
+    result = solve_budget(params, float(arg))
+    table = TablePolicy.from_solution(result.feasible.solution, name=f"budget:{arg}")
+    table.value = result.feasible.cost
+    return table
+
+
 @dataclass(frozen=True)
 class PolicyKind:
     """Specs "KIND:ARG": `loader(arg, params) -> Policy`; a ValueError from it is reported with
@@ -224,6 +283,8 @@ class PolicyKind:
 POLICY_KINDS: dict[str, PolicyKind] = {
     "static": PolicyKind(_static, "static:LOW,HIGH", "with LOW <= HIGH <= 100"),
     "failsafe": PolicyKind(_failsafe, "failsafe:PCT", "with PCT in [0, 100]"),
+    "risk": PolicyKind(_risk, "risk:EPS", "(the exact table under P(critical) <= EPS per step)"),
+    "budget": PolicyKind(_budget, "budget:K", "(the cheapest table with <= K expected critical events)"),
     "actor": PolicyKind(actor_spec, "actor:DIR", "(a trained actor artifact)"),
 }
 

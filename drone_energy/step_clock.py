@@ -99,15 +99,24 @@ class StepClock:
             self.resyncs += 1
             return next_step, None
         self._suspects.clear()
+        step, why = self.step_of(stamp_ns, next_step)
+        if step is None:
+            return None, why
+        # Track the offset: down at once (a faster reading), up at most DRIFT of the elapsed time.
+        rise = max(0, int((now_ns - self._offset_at) * DRIFT))
+        self.offset_ns = min(d, self.offset_ns + rise)
+        self._offset_at = now_ns
+        return step, None
+
+    def step_of(self, stamp_ns: int, next_step: int) -> tuple[int | None, str | None]:
+        """The stamps-only mapping, without the node clock (offline logs): the first stamp starts step 0."""
+        if self.start_ns is None:
+            self.start_ns, self._anchor = stamp_ns, False
         step = (stamp_ns - self.start_ns + self.period_ns // 2) // self.period_ns
         if step < next_step:
             return None, "extra" if step == next_step - 1 else "out_of_order"
         if step > next_step + self.max_gap:
             return None, "out_of_range"
-        # Track the offset: down at once (a faster reading), up at most DRIFT of the elapsed time.
-        rise = max(0, int((now_ns - self._offset_at) * DRIFT))
-        self.offset_ns = min(d, self.offset_ns + rise)
-        self._offset_at = now_ns
         return int(step), None
 
     def _set_anchor(self, stamp_ns: int, now_ns: int, next_step: int) -> None:

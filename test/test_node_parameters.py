@@ -7,29 +7,20 @@ from pathlib import Path
 import pytest
 import yaml
 
-from drone_energy.nodes.belief_node import PARAMETERS as BELIEF
+from drone_energy.nodes.belief_node import PARAMETERS as BELIEF_PARAMETERS
 from drone_energy.nodes.mavlink_bridge import PARAMETERS as BRIDGE
-from sim.sim_node import PARAMETERS as SIM
+from sim.sim_node import PARAMETERS as SIM_PARAMETERS
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-def triples(table) -> tuple:
-    """(name, default, description) of a recipe table (drone_energy.nodes.recipe.Param) or a name -> pair dict."""
-    if isinstance(table, dict):
-        return tuple((name, default, text) for name, (default, text) in table.items())
-    return tuple((p.name, p.default, p.description) for p in table)
-
-
-BELIEF_PARAMETERS, SIM_PARAMETERS, BRIDGE_PARAMETERS = triples(BELIEF), triples(SIM), triples(BRIDGE)
+BRIDGE_PARAMETERS = BRIDGE
 
 
 @pytest.mark.parametrize(("params", "file"), [(BELIEF_PARAMETERS, "belief_node.yaml"), (SIM_PARAMETERS, "sim_node.yaml"),
                                               (BRIDGE_PARAMETERS, "mavlink_bridge.yaml")])
 def test_params_file_mirrors_the_declared_parameters(params, file):
     doc = yaml.safe_load((REPO / "config" / file).read_text())
-    assert doc["/**"]["ros__parameters"] == {name: default for name, default, _ in params}
+    assert doc["/**"]["ros__parameters"] == {q.name: q.default for q in params}
     readme = (REPO / "README.md").read_text()
     section = readme[readme.index("## ROS 2 runtime"):]
-    for name, _, description in params:
-        assert description and f"| `{name}` |" in section, name
+    for q in params:
+        assert q.description and f"| `{q.name}` |" in section, q.name
