@@ -26,7 +26,7 @@
     resend_after: 0.5
     # seconds to wait for every belief_node (topics matched, reset service up)
     wait_for_nodes: 60.0
-    # call each drone's reset_mission service before step 0
+    # call each drone's reset_mission service before step 0 and after the last step (its watchdog then stops)
     reset_nodes: true
     # subscribers besides the belief_node (a recorder, a monitor) that every drone's battery_state and true_level must have matched before step 0
     extra_subscribers: 0

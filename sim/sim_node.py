@@ -73,7 +73,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)",
           non_negative),
     Param("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)", positive),
-    Param("reset_nodes", True, "call each drone's reset_mission service before step 0"),
+    Param("reset_nodes", True, "call each drone's reset_mission service before step 0 and after the last step (its "
+          "watchdog then stops)"),
     Param("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's "
           "battery_state and true_level must have matched before step 0", non_negative),
     Param("result_file", "", "write the mission result as JSON here (empty: print only)"),
@@ -192,6 +193,9 @@ class SimNode(Node):
                 self.get_logger().error("reset_mission calls timed out")
                 self.exit_code = 1
                 self.done = True
+        elif self.state == "ending":
+            if all(f.done() for f in self.end_futures) or now > self.end_deadline:
+                self._finish()
         elif self.state == "running" and self.mode == "lockstep":
             waited = now - self.published_at
             missing = np.flatnonzero(np.isnan(self.charges))
@@ -268,9 +272,19 @@ class SimNode(Node):
         for i, pub in enumerate(self.truth_pubs):
             pub.publish(true_level_msg(t, level[i], self.readings[i], cost[i]))
         if self.plant.done:
-            self._finish()
+            self._end()
         else:
             self._publish_step()
+
+    def _end(self) -> None:
+        """The last step is applied: reset the belief_nodes (so their watchdogs do not go on predict-only
+        after the last reading), wait for the answers (at most ack_timeout s, on_tick), then finish."""
+        self.state = "ending"
+        ready = [c for c in self.reset_clients if c.service_is_ready()] if self.reset_nodes else []
+        self.end_futures = [c.call_async(Trigger.Request()) for c in ready]
+        self.end_deadline = time.monotonic() + self.ack_timeout
+        if not self.end_futures:
+            self._finish()
 
     def _unacked_after_waiting(self) -> list[str]:
         """Block until every reliable reader has acknowledged our samples; the topics still unacknowledged."""
