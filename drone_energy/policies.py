@@ -263,7 +263,7 @@ def _budget(arg: str, params: ModelParams) -> TablePolicy:
     """The cheapest table with at most K expected critical events per mission (Lagrangian search)."""
     from drone_energy.safety import solve_budget
 
-    result = solve_budget(params, float(arg))
+    result = solve_budget(params, float(arg), policy_of=TablePolicy.from_solution)
     table = TablePolicy.from_solution(result.feasible.solution, name=f"budget:{arg}")
     table.value = result.feasible.cost
     return table

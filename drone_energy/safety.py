@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -143,12 +144,6 @@ def propagate(p: ModelParams, policy, dx: float = 0.05, x_min: float = -30.0, x_
     return Propagation(**out, discount=p.discount, lost_mass=float(1.0 - mass.sum()))
 
 
-def _table(sol: Solution):
-    from drone_energy.policies import TablePolicy
-
-    return TablePolicy.from_solution(sol)
-
-
 @dataclass
 class Bracket:
     """One Lagrangian solve: its price, exact count and cost, and the solution."""
@@ -220,11 +215,17 @@ def solve_budget(
     p: ModelParams,
     budget: float,
     solver_options: dict | None = None,
+    *,
+    policy_of: Callable[[Solution], object],
     max_solves: int = 20,
     tolerance: float = 1e-3,
     progress=None,
 ) -> BudgetResult:
     """The cheapest policy with E[critical events per mission] <= budget, by a search on lambda.
+
+    `policy_of` turns a solution into the policy whose exact count is taken
+    (`TablePolicy.from_solution`; passed in so that this module stays below the
+    policies module, which offers the budget:K spec).
 
     The search solves the nominal table only (the count is a property of the
     nominal schedule); the returned brackets are then re-solved with the
@@ -244,7 +245,7 @@ def solve_budget(
         nonlocal solves
         solves += 1
         sol = solve_exact(p, risk_price=price, **search_opts)
-        prop = propagate(p, _table(sol), **grid_opts)
+        prop = propagate(p, policy_of(sol), **grid_opts)
         b = Bracket(price, prop.expected_critical_events, prop.discounted_cost, sol)
         if progress:
             progress(f"lambda={price:.6g}: E critical events {b.critical:.5f}, cost {b.cost:.4f}")

@@ -61,8 +61,6 @@ KNOWN_LAYER_EDGES = {
 KNOWN_CYCLES = {
     # i13: sim/autopilot_emulator.py still calls model.load_params, a lazy shim over config.load_params
     frozenset({"drone_energy.model", "drone_energy.config"}): "i13",
-    # i11: the budget:K spec (policies) solves through safety.solve_budget, which builds a TablePolicy
-    frozenset({"drone_energy.policies", "drone_energy.safety"}): "i11",
 }
 
 

@@ -48,19 +48,25 @@ def brute_force_constrained(p: ModelParams, eps: float, dx: float = 0.1, lo: flo
 
     V, next_edges = None, None
     decisions = []
+    memo: dict = {}  # the variance schedule converges: later steps reuse L and the transition matrix
     for t in range(p.horizon - 1, -1, -1):
         tot = var[t] + sd_d2
         floor = floors[t]
         xs, edges = cells(floor if floor > lo else lo)
         n = xs.size
         ys = np.concatenate([xs, [floor]]) if lo < floor <= 100 else xs
-        L = np.trapezoid(h(ys[:, None] - p.mean_consumption + math.sqrt(tot) * u[None, :]) * wq, u, axis=1)
-        if V is None:
-            G = L
-        else:
-            q = tot**2 / (tot + r)
-            cdf = norm.cdf((next_edges[None, :] - (ys[:, None] - p.mean_consumption)) / math.sqrt(q))
-            G = L + p.discount * (np.diff(cdf, axis=1) @ V)  # without c y
+        # keys rounded to 1e-7: closer steps differ by far less than the 1e-3 the check asks for
+        key = (round(tot, 7), round(floor, 7), None if next_edges is None else round(float(next_edges[1]), 7))
+        if key not in memo:
+            L = np.trapezoid(h(ys[:, None] - p.mean_consumption + math.sqrt(tot) * u[None, :]) * wq, u, axis=1)
+            trans = None
+            if next_edges is not None:
+                q = tot**2 / (tot + r)
+                trans = np.diff(norm.cdf((next_edges[None, :] - (ys[:, None] - p.mean_consumption)) / math.sqrt(q)),
+                                axis=1)
+            memo[key] = (L, trans)
+        L, trans = memo[key]
+        G = L if V is None else L + p.discount * (trans @ V)  # without c y
         cost = np.where(ys[None, :] > xs[:, None], p.fixed_cost + p.unit_cost * (ys[None, :] - xs[:, None]), np.inf)
         cost[np.arange(n), np.arange(n)] = 0.0
         total = cost + np.where(ys >= floor, G, np.inf)[None, :]
@@ -164,7 +170,7 @@ def test_propagation_of_the_unconstrained_optimum_and_a_static_rule():
 
 def test_budget_search_meets_the_budget_within_20_solves():
     p = ModelParams()
-    r = safety.solve_budget(p, 0.2, {"miss_levels": 2})
+    r = safety.solve_budget(p, 0.2, {"miss_levels": 2}, policy_of=TablePolicy.from_solution)
     assert r.solves <= 20
     assert r.feasible.critical <= 0.2
     assert r.feasible.price > 0
@@ -174,15 +180,15 @@ def test_budget_search_meets_the_budget_within_20_solves():
     assert exact.expected_critical_events == pytest.approx(r.feasible.critical, rel=1e-9)
     assert r.feasible.solution.s.shape[1] == 3
     # a looser budget costs less; one met by the unconstrained optimum needs no price
-    loose = safety.solve_budget(p, 1.0, {"miss_levels": 0})
+    loose = safety.solve_budget(p, 1.0, {"miss_levels": 0}, policy_of=TablePolicy.from_solution)
     assert loose.feasible.cost < r.feasible.cost
-    free = safety.solve_budget(p, 5.0, {"miss_levels": 0})
+    free = safety.solve_budget(p, 5.0, {"miss_levels": 0}, policy_of=TablePolicy.from_solution)
     assert free.feasible.price == 0 and free.solves == 1 and free.exact
 
 
 def test_budget_bracket_and_mixture_when_the_search_is_cut_short():
     p = ModelParams(horizon=20)
-    r = safety.solve_budget(p, 0.05, {"miss_levels": 0}, max_solves=4)
+    r = safety.solve_budget(p, 0.05, {"miss_levels": 0}, policy_of=TablePolicy.from_solution, max_solves=4)
     assert r.solves <= 4 and not r.exact
     lo, hi = r.feasible, r.infeasible
     assert lo.critical < 0.05 < hi.critical and hi.cost < lo.cost
@@ -249,3 +255,18 @@ def test_cli_evaluate_reports_risk_and_pairs_it(capsys):
     assert "critical_per_mission_se" in doc["difference"]["risk"]
     assert main(["evaluate", "--policy", "risk:0", "--episodes", "10"]) == 2
     assert "risk:EPS" in capsys.readouterr().err
+
+
+def test_experiment_safety_quick(tmp_path, capsys):
+    assert main(["experiment", "safety", "--quick", "--out", str(tmp_path)]) == 0
+    md = (tmp_path / "safety_frontier.md").read_text()
+    assert (tmp_path / "safety_frontier.png").stat().st_size > 10_000
+    rows = list(__import__("csv").DictReader((tmp_path / "safety_frontier.csv").open()))
+    fams = {r["family"] for r in rows}
+    assert {"max-risk", "lambda", "budget", "baseline", "failsafe", "static", "ddpg"} <= fams
+    by = {r["policy"]: r for r in rows}
+    # the risk falls and the cost rises along the eps curve
+    assert float(by["max-risk 0.2"]["critical_per_mission"]) > float(by["max-risk 0.0001"]["critical_per_mission"])
+    assert float(by["max-risk 0.2"]["cost"]) < float(by["max-risk 0.0001"]["cost"])
+    assert "**failsafe:20**" in md and "**failsafe:50**" in md and "not dominated" in md
+    assert "within eps (3 SE) for every max-risk table:\n  yes" in md

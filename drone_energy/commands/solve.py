@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
         sol = solve_stationary(params, **options)
     elif args.risk_budget is not None:
         progress = None if args.json else (lambda line: print(line, file=sys.stderr))
-        budget = safety.solve_budget(params, args.risk_budget, options, progress=progress)
+        budget = safety.solve_budget(params, args.risk_budget, options, policy_of=TablePolicy.from_solution,
+                                     progress=progress)
         sol = budget.feasible.solution
     else:
         if args.max_risk is not None:
