@@ -42,6 +42,8 @@ COMMANDS = {
     v.MESSAGE_INTERVAL: mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
 }
 _KIND_OF = {cmd: kind for kind, cmd in COMMANDS.items()}
+#: ArduPilot BATT_MONITOR values of the analog monitors (mAh counted since boot: a pad never raises the reading).
+ANALOG_MONITORS = (3.0, 4.0)
 _AUTOPILOTS = {mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA: v.ARDUPILOT, mavlink2.MAV_AUTOPILOT_PX4: v.PX4}
 _NOT_AUTOPILOTS = (mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER)
 
@@ -109,6 +111,21 @@ def encode(request: v.Request, vehicle: str) -> tuple[int, tuple[float, ...]]:
     return COMMANDS[kind], tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
 
 
+def as_message(request: v.Request, vehicle: str) -> bool:
+    """Whether the vehicle takes this request as a message (`message_for`) rather than a COMMAND_LONG.
+
+    PX4 sets the current mission item with the MISSION_SET_CURRENT message (its mission protocol;
+    it does not implement MAV_CMD_DO_SET_MISSION_CURRENT): no ACK, the next MISSION_CURRENT confirms.
+    """
+    return request.kind == v.SET_MISSION_CURRENT and vehicle == "px4"
+
+
+def message_for(request: v.Request, mav: Any, target_system: int, target_component: int) -> Any:
+    """The MISSION_SET_CURRENT message of a SET_MISSION_CURRENT request (see as_message)."""
+    return mav.mission_set_current_encode(target_system=target_system, target_component=target_component,
+                                          seq=int(request.args[0]))
+
+
 # ---------------------------------------------------------------------- telemetry -> core types
 
 
@@ -166,6 +183,15 @@ def statustext(msg: Any) -> tuple[int, str]:
     if isinstance(text, bytes):
         text = text.decode("utf-8", "replace")
     return (severity if severity is not None and 0 <= severity <= 7 else 7), str(text).rstrip("\x00")
+
+
+def param_value(msg: Any) -> tuple[str, float]:
+    """(name, value) of a PARAM_VALUE; ("", NaN) if garbled."""
+    name = getattr(msg, "param_id", "")
+    if isinstance(name, bytes):
+        name = name.decode("ascii", "replace")
+    value = getattr(msg, "param_value", math.nan)
+    return str(name).rstrip("\x00"), float(value) if isinstance(value, (int, float)) else math.nan
 
 
 def mission_seq(msg: Any) -> int | None:

@@ -434,6 +434,13 @@ class Emulator:
             if msg.target_system in (0, self.cfg.system_id):
                 self.counters["set_mode"] += 1
                 self.vehicle.set_mode(int(msg.custom_mode), time.monotonic())
+        elif kind == "MISSION_SET_CURRENT":
+            if msg.target_system in (0, self.cfg.system_id):
+                self.vehicle.execute(mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT, [float(msg.seq)] + [0.0] * 6,
+                                     time.monotonic())
+        elif kind == "PARAM_REQUEST_READ":
+            if msg.target_system in (0, self.cfg.system_id):
+                self._send(self.vehicle.param(msg.param_id))
 
     def _command(self, msg: Any) -> None:
         now = time.monotonic()

@@ -339,6 +339,15 @@ class Copter:
             energy_consumed=int(consumed * 3.6 * c.cells * 3.7 / 100), battery_remaining=round(y),
             time_remaining=time_left, charge_state=state)
 
+    def param(self, name: str) -> Any:
+        """PARAM_VALUE for the parameters the bridge reads: BATT_MONITOR (4 analog, 7 SMBus), BATT_CAPACITY."""
+        name = name.decode() if isinstance(name, bytes) else str(name)
+        values = {"BATT_MONITOR": 4.0 if self.cfg.monitor == "analog" else 7.0, "BATT_CAPACITY": self.cfg.capacity_mah}
+        value = values.get(name.rstrip("\x00"), math.nan)
+        return self.mav.param_value_encode(param_id=name.encode()[:16], param_value=value,
+                                           param_type=R.MAV_PARAM_TYPE_REAL32, param_count=len(values),
+                                           param_index=65535)
+
     def text(self, severity: int, text: str) -> None:
         self.event(f"STATUSTEXT {text}")
         self.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:50], id=0, chunk_seq=0))

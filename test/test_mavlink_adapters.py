@@ -202,8 +202,13 @@ def test_commands_encode_with_the_dialect():
     enc = mv.encode
     assert enc(v.Request(v.RETURN_TO_LAUNCH), "arducopter") == (mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH, (0.0,) * 7)
     assert enc(v.Request(v.BATTERY_RESET, (1, 80.0)), "arducopter")[0] == mavlink2.MAV_CMD_BATTERY_RESET
-    cmd, params = enc(v.Request(v.SET_MISSION_CURRENT, (4,)), "px4")
-    assert cmd == mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT and params[0] == 4.0  # ArduPilot and PX4 alike
+    cmd, params = enc(v.Request(v.SET_MISSION_CURRENT, (4,)), "arducopter")
+    assert cmd == mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT and params[0] == 4.0
+    # PX4: the MISSION_SET_CURRENT message of its mission protocol (no ACK; MISSION_CURRENT confirms)
+    px4 = v.Request(v.SET_MISSION_CURRENT, (4,))
+    assert mv.as_message(px4, "px4") and not mv.as_message(px4, "arducopter")
+    msg = mv.message_for(px4, mavlink2.MAVLink(None), 1, 1)
+    assert msg.get_type() == "MISSION_SET_CURRENT" and msg.seq == 4 and msg.target_system == 1
     cmd, params = enc(v.Request(v.TAKEOFF, (12.0,)), "arducopter")
     assert cmd == mavlink2.MAV_CMD_NAV_TAKEOFF and params[6] == 12.0 and math.isnan(params[3])
     assert enc(v.Request(v.MESSAGE_INTERVAL, ("MISSION_CURRENT", 4.0)), "arducopter")[1][:2] == (42.0, 250000.0)

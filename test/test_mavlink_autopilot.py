@@ -135,6 +135,8 @@ def test_finding4_wait_on_an_analog_monitor_finishes_with_a_battery_swap(procs, 
     port = free_port()
     emu = emulators(tcp_port=port, seed=38, initial_level=30.0, monitor="analog", pad_rate=20.0)
     start(procs, probe, wait_until, f"tcp:127.0.0.1:{port}", charge_method="wait", charge_timeout=60.0)
+    d = wait_until(lambda: "analog monitor" in probe.diag().get("_message", "") and probe.diag(), what="the warning")
+    assert d["_level"] == "1" and "BATT_MONITOR 4" in d["_message"]  # read from the autopilot at link-up
     probe.command_until(40.0, lambda: "CHARGING" in probe.states)
     wait_until(lambda: emu.snapshot()["level"] >= 80.0, timeout=20, what="the pad charged the pack")
     assert emu.snapshot()["gauge"] < 40.0 and probe.states[-1] == "CHARGING"  # the analog gauge never rises

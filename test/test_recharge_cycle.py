@@ -92,6 +92,26 @@ def test_full_cycle_resumes_the_interrupted_mission_item():
     assert "CHARGED" in texts and "mission item 4" in texts and "landed at a charging site" in texts
 
 
+def test_px4_resumes_the_mission_item_without_an_ack():
+    """PX4 takes MISSION_SET_CURRENT as a message: no ACK, MISSION_CURRENT shows the effect."""
+    d = Drive(resume="takeoff", resume_mode="LOITER", after_takeoff_mode="MISSION", mission_mode="MISSION")
+    m = d.m
+    m.on_heartbeat(hb(True, "MISSION", autopilot=v.PX4), 0.0)
+    m.on_mission_current(5)
+    m.request(40.0, 0.0)
+    d.accept(0.0)
+    d.land(1.0)
+    d.accept(1.1)
+    m.on_battery(70.0, "OK", 1.2)
+    m.on_ready(True)
+    assert [d.accept(2.0 + i / 10).kind for i in range(3)] == [v.SET_MODE, v.ARM, v.TAKEOFF]
+    req = m.tick(3.0)
+    assert req.kind == v.SET_MISSION_CURRENT and req.args == (5,)
+    m.on_mission_current(5)  # no ACK comes; the next MISSION_CURRENT shows it
+    req = m.tick(4.1)  # after ack_timeout: the effect counts as the ACK
+    assert req.kind == v.SET_MODE and req.args == ("MISSION",)
+
+
 def test_ack_timeout_retries_then_fails():
     m = Drive().m
     m.request(10.0, 0.0)

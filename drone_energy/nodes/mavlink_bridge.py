@@ -229,6 +229,10 @@ class MavlinkBridge(Node):
         self.cycle.on_link(state == UP, now)
         if state == UP:
             self._request_streams(now)
+            if self.p["charge_method"] == "wait" and self.p["vehicle"] != "px4":
+                # An analog monitor never reads a charge on the pad: say so before the first cycle needs it.
+                self.link.send_message(lambda m, ts, tc: m.param_request_read_encode(
+                    target_system=ts, target_component=tc, param_id=b"BATT_MONITOR", param_index=-1))
         self._publish_diagnostics()
 
     def _request_streams(self, now: float) -> None:
@@ -246,6 +250,9 @@ class MavlinkBridge(Node):
         if request is None:
             return
         vehicle = self.p["vehicle"]
+        if mv.as_message(request, vehicle):
+            self.link.send_message(lambda m, ts, tc: mv.message_for(request, m, ts, tc))
+            return
         try:
             command, params = mv.encode(request, vehicle)
         except ValueError as exc:  # configured modes are checked at start; this is a bug, said once per send
@@ -280,6 +287,8 @@ class MavlinkBridge(Node):
             seq = mv.mission_seq(msg)
             if seq is not None:
                 self.cycle.on_mission_current(seq)
+        elif kind == "PARAM_VALUE":
+            self._on_param(msg)
         elif kind == "STATUSTEXT":
             severity, text = mv.statustext(msg)
             self.cycle.on_statustext(severity, text, now)
@@ -293,6 +302,15 @@ class MavlinkBridge(Node):
                 self.streams.on_ack(reply, now)
             else:
                 self.cycle.on_ack(kind_of, reply, now)
+
+    def _on_param(self, msg: Any) -> None:
+        name, value = mv.param_value(msg)
+        if name == "BATT_MONITOR" and value in mv.ANALOG_MONITORS:
+            text = (f"BATT_MONITOR {value:g} is an analog monitor: with charge_method wait the reading rises only "
+                    "after a battery swap (an autopilot reboot)")
+            if text not in self.warnings:
+                self.warnings.append(text)
+                self.get_logger().warn(text)
 
     def _check_vehicle(self, hb: v.Heartbeat) -> None:
         expected = mv.vehicle_of(hb.autopilot)

@@ -121,6 +121,10 @@ class MavlinkLink:
             confirmation=confirmation & 0xFF, param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4],
             param6=p[5], param7=p[6])))
 
+    def send_message(self, build: Callable[[Any, int, int], Any]) -> bool:
+        """Send build(mav, target_system, target_component), a message that is not a COMMAND_LONG."""
+        return self._send(lambda m: m.send(build(m, self.target_system, self.target_component)))
+
     def close(self) -> None:
         self._close()
 
