@@ -64,6 +64,8 @@ def main() -> int:
         wait(lambda: probe.diag().get("link_state") == "UP" and probe.cmd.get_subscription_count() > 0, 30)
         for i in range(args.cycles):
             emu.set_level(30.0)
+            # the bridge screens commands against its latest reading: a full pack has no room for 40 %
+            wait(lambda: probe.battery and probe.battery[-1].percentage < 0.5, 10)
             n = len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
             t0 = time.monotonic()
             probe.send(40.0)
