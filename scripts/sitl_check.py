@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import socket
 import sys
 import tempfile
 import threading
@@ -62,7 +61,8 @@ class Gcs:
     """A ground-station link to SITL (sysid 255): mission upload, arming, and watching."""
 
     def __init__(self, url: str, timeline: Timeline) -> None:
-        self.m = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+        # retries: SITL opens this port only once the bridge is on 5760 (1 s apart)
+        self.m = mavutil.mavlink_connection(url, source_system=255, source_component=190, retries=120)
         self.m.wait_heartbeat(timeout=60)
         self.tl = timeline
         self.mode = ""
@@ -149,16 +149,6 @@ def offset(lat: float, lon: float, north_m: float, east_m: float) -> tuple[float
             lon + math.degrees(east_m / (6378137.0 * math.cos(math.radians(lat)))))
 
 
-def wait_port(port: int, timeout: float) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.2)
-    raise TimeoutError(f"nothing listens on {port}")
-
-
 def sitl_binary() -> Path | None:
     value = os.environ.get("ARDUPILOT_SITL", "")
     path = Path(value) if value else None
@@ -221,13 +211,11 @@ def main() -> int:
     try:
         sup.start("arducopter", [str(binary), "-w", "--model", "quad", "--speedup", str(args.speedup), "-I0",
                                  "--defaults", defaults_for(binary)], cwd=work.name)
-        wait_port(5760, 60)
-        probe = Probe("/drone_sitl")
+        probe = Probe("/drone_sitl")  # the bridge retries until SITL listens on 5760 (no probing: SITL's first client)
         params = dict(heartbeat_period=1.0, link_timeout=5.0, telemetry_rate=2.0, telemetry_timeout=6.0,
                       ack_timeout=1.5, land_timeout=300.0, charge_timeout=60.0, ready_timeout=180.0,
                       resume="takeoff", takeoff_altitude=15.0, after_takeoff_mode="AUTO", cooldown=30.0)
         bridge = sup.start("mavlink_bridge", bridge_args("/drone_sitl", "tcp:127.0.0.1:5760", **params))
-        wait_port(5762, 60)  # SITL opens 5762 once 5760 has its client
         gcs = Gcs("tcp:127.0.0.1:5762", tl)
         for name, rate in (("MISSION_CURRENT", 1.0), ("GLOBAL_POSITION_INT", 2.0)):
             gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(M, f"MAVLINK_MSG_ID_{name}"), 1e6 / rate)
@@ -268,8 +256,9 @@ def check_cycle(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: flo
         watch()
         done = probe.states and probe.states[-1] == "IDLE" and "RESUMING" in probe.states
         if done and resumed_at is None and gcs.mode == "AUTO":
+            gcs.idle(2.5)  # MISSION_CURRENT comes at 1 Hz: the item AUTO flies to, not the one before
             resumed_at = gcs.seq
-            tl.add("check", f"cycle over: {probe.diag().get('last_outcome', '')}; AUTO at item {gcs.seq}")
+            tl.add("check", f"cycle over: {probe.diag().get('last_outcome', '')}; AUTO flies to item {gcs.seq}")
         if resumed_at is not None and gcs.seq > resumed_at:
             break
         if probe.states and probe.states[-1] == "IDLE" and probe.diag().get("last_outcome", "").startswith("failed"):
