@@ -39,6 +39,14 @@ TEST_REQUIRES = [
     "colcon-python-setup-py",
     "colcon-bash",
 ]
+# The documentation site (scripts/docs.sh, test/test_docs.py): pinned, since a strict build's
+# warnings change between versions.
+DOCS_REQUIRE = [
+    "mkdocs==1.6.1",
+    "mkdocs-material==9.8.1",
+    "mkdocstrings[python]==1.0.8",
+    "mkdocstrings-python==2.0.11",
+]
 # Peer learners for bench/peer_sb3.py only (not needed to run or test the package).
 PEERS_REQUIRE = ["stable-baselines3==2.9.2"]
 
@@ -65,7 +73,7 @@ setup(
     ],
     python_requires=">=3.11",
     install_requires=INSTALL_REQUIRES,
-    extras_require={"test": TEST_REQUIRES, "peers": PEERS_REQUIRE},
+    extras_require={"test": TEST_REQUIRES, "docs": DOCS_REQUIRE, "peers": PEERS_REQUIRE},
     zip_safe=True,
     maintainer="drone_energy maintainers",
     description="Onboard energy management for drone swarms (ROS 2 Jazzy, Python)",

@@ -1,0 +1,87 @@
+"""The tutorials' commands run as written: docs and commands cannot drift.
+
+Each tutorial page marks the code blocks a reader runs with `<!-- journey: run [timeout=S] -->`
+on the line before the block. The test runs a page's marked blocks in order as one bash script
+(so exports and background jobs carry over, as in a reader's terminal), with `set -euo
+pipefail`, in a scratch directory that links the checkout's inputs (config/, bags/, docs/,
+.venv/). Two substitutions keep parallel runs apart: `ROS_DOMAIN_ID=10` becomes the session's
+claimed domain, TCP port 5760 a free port. Whatever the script leaves running is stopped with
+its process group.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+TUTORIALS = REPO / "docs" / "tutorials"
+MARKED = re.compile(r"^<!-- journey: run(?: timeout=(\d+))? -->\n```bash\n(.*?)^```$", re.M | re.S)
+LINKED = ("config", "bags", "docs", ".venv")
+DEFAULT_TIMEOUT = 60
+
+
+def journey(page: Path) -> tuple[str, int]:
+    """A page's marked blocks as one script, and its time budget (the blocks' timeouts added up)."""
+    blocks = MARKED.findall(page.read_text())
+    budget = sum(int(t or DEFAULT_TIMEOUT) for t, _ in blocks)
+    return "set -euo pipefail\n" + "\n".join(code for _, code in blocks), budget
+
+
+def test_every_tutorial_has_marked_blocks():
+    pages = sorted(TUTORIALS.glob("*.md"))
+    assert {p.stem for p in pages} >= {"simulate-swarm", "autopilot", "calibrate"}
+    for page in pages:
+        if page.stem != "index":
+            assert journey(page)[0].count("\n") > 3, f"{page.name}: no marked code blocks"
+
+
+def _stop_group(pgid: int, wait_until) -> None:
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        try:
+            os.killpg(pgid, sig)
+        except ProcessLookupError:
+            return
+
+        def gone() -> bool:
+            try:
+                os.killpg(pgid, 0)
+            except ProcessLookupError:
+                return True
+            return False
+
+        try:
+            wait_until(gone, timeout=10, what=f"process group {pgid} to exit")
+            return
+        except TimeoutError:
+            continue
+
+
+@pytest.mark.parametrize("name", ["simulate-swarm", "autopilot", "calibrate"])
+def test_journey_runs(name, tmp_path, ros_domain_id, wait_until):
+    from mavlink_harness import free_port
+
+    script, budget = journey(TUTORIALS / f"{name}.md")
+    script = script.replace("ROS_DOMAIN_ID=10", f"ROS_DOMAIN_ID={ros_domain_id}")
+    script = re.sub(r"\b5760\b", str(free_port()), script)
+    for entry in LINKED:
+        (tmp_path / entry).symlink_to(REPO / entry)
+    (tmp_path / "journey.sh").write_text(script)
+    log = tmp_path / "journey.log"
+    with log.open("w") as out:
+        proc = subprocess.Popen(["bash", "journey.sh"], cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        try:
+            code = proc.wait(timeout=budget)
+        except subprocess.TimeoutExpired:
+            code = None
+        finally:
+            _stop_group(proc.pid, wait_until)
+            proc.wait(timeout=10)
+    output = log.read_text()
+    assert code == 0, f"{name}: exit {code} (budget {budget} s)\n{output[-6000:]}"
