@@ -15,7 +15,7 @@ import importlib
 import inspect
 import textwrap
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -150,7 +150,8 @@ class Param:
     name: str
     default: Any
     description: str
-    extra: dict[str, Any] = field(default_factory=dict)  # type, read_only, ... when a table has them
+    type: str  # bool, int, float, str, or float[] etc.
+    runtime: bool  # changeable with `ros2 param set`
 
 
 @dataclass
@@ -184,22 +185,46 @@ NODES: list[tuple[str, str, str, str, str]] = [
 ]
 
 
+def _kind(default: Any) -> str:
+    if isinstance(default, list):
+        return f"{type(default[0]).__name__ if default else 'str'}[]"
+    return type(default).__name__
+
+
 def param_rows(table: Any) -> list[Param]:
-    """Rows of a node's parameter table, whatever its shape: a tuple of (name, default, text),
-    a dict name -> (default, text), or typed rows with name / default / description attributes."""
+    """Rows of a node's parameter table: the recipe's typed `Param` entries (name, default,
+    description, kind, dynamic), or the older shapes, (name, default, text) tuples or a dict
+    name -> (default, text)."""
     rows: list[Param] = []
     items: Iterable[Any] = table.items() if isinstance(table, dict) else table
     for item in items:
         if isinstance(item, tuple) and len(item) == 2 and isinstance(item[1], tuple):  # dict item
             name, (default, text) = item
-            rows.append(Param(name, default, text))
+            rows.append(Param(name, default, text, _kind(default), False))
         elif isinstance(item, tuple):
             name, default, text = item[:3]
-            rows.append(Param(name, default, text))
+            rows.append(Param(name, default, text, _kind(default), False))
         else:
-            extra = {k: getattr(item, k) for k in ("type", "read_only", "dynamic", "min", "max", "choices")
-                     if getattr(item, k, None) is not None}
-            rows.append(Param(item.name, item.default, getattr(item, "description", ""), extra))
+            rows.append(Param(item.name, item.default, item.description, getattr(item, "kind", _kind(item.default)),
+                              bool(getattr(item, "dynamic", False))))
+    return rows
+
+
+def readonly_rows(module: str) -> list[Param]:
+    """The read-only views a node declares with `show_readonly(self, "model", ..., text)`: one row per
+    model parameter, with the embedded default (the node shows the values of its `config`)."""
+    from drone_energy.model import ModelParams
+
+    rows = []
+    for node in ast.walk(ast.parse(inspect.getsource(importlib.import_module(module)))):
+        if (isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", "")) == "show_readonly"
+                and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant)):
+            prefix = node.args[1].value
+            text = node.args[3].value if len(node.args) > 3 and isinstance(node.args[3], ast.Constant) else ""
+            if prefix != "model":
+                raise RuntimeError(f"{module}: show_readonly({prefix!r}) is not known to docgen.readonly_rows")
+            for key, value in ModelParams().to_dict().items():
+                rows.append(Param(f"model.{key}", value, text or "model parameter (read-only)", _kind(value), False))
     return rows
 
 
@@ -284,8 +309,8 @@ def node_docs() -> list[NodeDoc]:
     for exe, module, attr, where, notes in NODES:
         mod = importlib.import_module(module)
         summary = (mod.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ").removeprefix(f"{exe}: ")
-        docs.append(NodeDoc(exe, ros_node_name(module), module, where, param_rows(getattr(mod, attr)),
-                            endpoints(module), summary, notes))
+        params = param_rows(getattr(mod, attr)) + readonly_rows(module)
+        docs.append(NodeDoc(exe, ros_node_name(module), module, where, params, endpoints(module), summary, notes))
     return docs
 
 
@@ -310,12 +335,13 @@ def node_markdown(doc: NodeDoc) -> str:
     lines.append("")
     if doc.notes:
         lines += [doc.notes, ""]
-    extra_keys = sorted({k for p in doc.params for k in p.extra})
-    head = "| parameter | default | " + "".join(f"{k} | " for k in extra_keys) + "meaning |"
-    lines += ["### Parameters", "", head, "|---|---|" + "---|" * len(extra_keys) + "---|"]
+    lines += ["### Parameters", "",
+              "**run time**: changeable with `ros2 param set` (checked like a start-up value); every other "
+              "parameter is read-only. `model.*` show the model in force (from `config`).", "",
+              "| parameter | type | default | run time | meaning |", "|---|---|---|---|---|"]
     for p in doc.params:
-        extras = "".join(f"{_cell(p.extra.get(k, ''))} | " for k in extra_keys)
-        lines.append(f"| `{p.name}` | {_value(p.default)} | {extras}{_cell(p.description)} |")
+        lines.append(f"| `{p.name}` | {p.type} | {_value(p.default)} | {'yes' if p.runtime else ''} | "
+                     f"{_cell(p.description)} |")
     lines.append("")
     return "\n".join(lines)
 
