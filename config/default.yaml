@@ -20,3 +20,11 @@ solver:
   x_min: -30.0             # lowest belief mean on the grid (linear extrapolation below)
   x_max: 130.0             # highest belief mean on the grid (linear extrapolation above)
   miss_levels: 6           # extra variance levels tabulated for predict-only steps
+
+# Shared charging pads (README "Shared charging pads", drone_energy/pads/).
+pads:
+  pads: 2                  # C, pads shared by the swarm
+  charge_rate: 10.0        # r, % per step on a pad: a charge of a takes ceil(a / r) steps
+  wait_mode: air           # queued drones hover (air, consuming hover_factor * D) or land (ground, consuming 0)
+  hover_factor: 1.0        # consumption while hovering in the queue, fraction of D_t
+  wait_cost: 5.0           # w, cost per step out of service (queued, or on a pad before take-off)

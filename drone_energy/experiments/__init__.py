@@ -5,4 +5,5 @@ EXPERIMENT_MODULES = [
     "drone_energy.experiments.paper_comparison",
     "drone_energy.experiments.table2",
     "drone_energy.experiments.scaling",
+    "drone_energy.experiments.pads",
 ]

@@ -75,3 +75,11 @@ class PadParams:
         if self.wait_mode == "ground":
             return 0.0, 0.0
         return self.hover_factor * mean, self.hover_factor**2 * var
+
+
+def load_pads(path: str | None = None) -> PadParams:
+    """The `pads:` section of a config file (None or "": the embedded defaults)."""
+    from drone_energy.config import load_config
+
+    path = path or None
+    return PadParams.from_mapping(load_config(path).get("pads"), where=f"{path}: pads" if path else "pads")

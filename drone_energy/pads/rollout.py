@@ -6,7 +6,8 @@ drone's request is flipped (ask now / do not ask now). For each variant it
 simulates the rest of the mission under the base policy, M times, from true
 levels drawn from the beliefs and fresh consumption and gauge noise (its own
 seeded generator; the same M futures for every variant, so the comparison is
-paired), and keeps the variant of lowest mean cost to go. Pads are granted by
+paired), and keeps the variant of lowest mean cost to go among those that beat
+the base's own requests by more than `margin` paired SEs (else the base's). Pads are granted by
 the base policy's allocator.
 
 Rollout never does worse than its base in expectation when the cost to go is
@@ -30,6 +31,7 @@ class RolloutPolicy:
     samples: int = 16
     seed: int = 0
     name: str = "rollout"
+    margin: float = 1.0  # SEs by which a variant must beat the base's requests
     decisions_changed: int = field(default=0, init=False)  # variants chosen over the base's own requests
 
     @property
@@ -67,9 +69,15 @@ class RolloutPolicy:
         branch.act(np.repeat(variants.reshape(B * V, N), M, axis=0), self.base)
         while not branch.done:
             branch.step(self.base)
-        cost = branch.discounted.sum(axis=1).reshape(B, V, M).mean(axis=2)
-        # a flip of a drone that does not fly changes nothing: never prefer it
-        cost[:, 1:][~flying] = np.inf
-        best = np.argmin(cost, axis=1)
+        cost = branch.discounted.sum(axis=1).reshape(B, V, M)
+        # paired over the M futures: a variant must beat the base by `margin` SEs of the difference,
+        # or picking the least of N + 1 noisy estimates would flip decisions on noise alone
+        diff = cost - cost[:, :1]
+        mean = diff.mean(axis=2)
+        se = diff.std(axis=2, ddof=1) / np.sqrt(M) if M > 1 else np.zeros_like(mean)
+        mean = np.where(mean + self.margin * se < 0, mean, np.inf)
+        mean[:, 0] = 0.0
+        mean[:, 1:][~flying] = np.inf  # a flip of a drone that does not fly changes nothing
+        best = np.argmin(mean, axis=1)
         self.decisions_changed += int((best > 0).sum())
         return variants[np.arange(B), best]
