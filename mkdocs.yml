@@ -67,6 +67,8 @@ nav:
   - User guide:
       - guide/index.md
       - The core: guide/core.md
+      - Safety: guide/safety.md
+      - Shared charging pads: guide/pads.md
       - Swarm missions: guide/swarm.md
       - Recording and replay: guide/recording.md
       - ROS 2 runtime: guide/runtime.md
