@@ -270,3 +270,14 @@ def test_experiment_safety_quick(tmp_path, capsys):
     assert float(by["max-risk 0.2"]["cost"]) < float(by["max-risk 0.0001"]["cost"])
     assert "**failsafe:20**" in md and "**failsafe:50**" in md and "not dominated" in md
     assert "within eps (3 SE) for every max-risk table:\n  yes" in md
+
+
+def test_shipped_onboard_table_is_the_constrained_optimum_of_the_defaults():
+    from drone_energy.config import share_dir
+
+    p = ModelParams()
+    shipped = TablePolicy.load(share_dir() / "config" / "policies" / "dp-risk-0.001.json", expect=p)
+    assert shipped.max_risk == 0.001
+    fresh = solve_exact(p, max_risk=0.001)
+    np.testing.assert_allclose(shipped.s, fresh.s, atol=1e-9)
+    np.testing.assert_allclose(shipped.S, fresh.S, atol=1e-9)
