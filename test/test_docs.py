@@ -173,3 +173,23 @@ def test_node_reference_has_every_parameter_topic_and_service(site, procs, wait_
             procs.stop(proc)
     finally:
         probe.close()
+
+
+#: Node classes that are not programs of their own (the swarm runner's internal monitor).
+INTERNAL_NODES = {"drone_energy.swarm.monitor"}
+
+
+def test_every_node_and_program_is_in_the_reference():
+    """A new node class or console script cannot be left out of docgen's lists."""
+    nodes = {module for _, module, *_ in docgen.NODES}
+    for path in sorted([*(REPO / "drone_energy").rglob("*.py"), *(REPO / "sim").rglob("*.py")]):
+        if re.search(r"^class \w+\((?:rclpy\.node\.)?Node\)", path.read_text(), re.M):
+            module = ".".join(path.relative_to(REPO).with_suffix("").parts)
+            assert module in nodes | INTERNAL_NODES, f"{module} defines a node: add it to docgen.NODES"
+    from importlib.metadata import distribution
+
+    programs = {exe for exe, *_ in docgen.NODES} | {title for title, *_ in docgen.CLIS}
+    scripts = [e.name for e in distribution("drone_energy").entry_points if e.group == "console_scripts"]
+    assert "belief_node" in scripts
+    for script in scripts:
+        assert script in programs, f"console script {script} is in neither docgen.NODES nor docgen.CLIS"

@@ -362,6 +362,24 @@ def nodes_page() -> str:
     return "\n".join(out)
 
 
+# ------------------------------------------------------------------------------ snippets
+
+
+def policy_kinds_table() -> str:
+    """The policy specs every `--policy` / `policy` takes, from the registry `policies.POLICY_KINDS`."""
+    from drone_energy.policies import POLICY_KINDS
+
+    rows = ["| spec | policy |", "|---|---|",
+            "| `dp` | the exact (s_t, S_t) table of the model, solved at start-up (about 0.5 s) |",
+            "| `FILE.json` | a table written by `drone-energy solve --out FILE.json` |"]
+    rows += [f"| `{kind.form}` | {_cell(kind.detail.strip('()'))} |" for kind in POLICY_KINDS.values()]
+    return "\n".join(rows) + "\n"
+
+
+#: `<!-- generated: NAME -->` lines in hand-written pages -> function giving the Markdown.
+SNIPPETS = {"policy-kinds": policy_kinds_table}
+
+
 # ----------------------------------------------------------------------------------- API
 
 REPO = Path(__file__).resolve().parents[2]

@@ -3,9 +3,11 @@
 * `on_files` adds docgen.PAGES (CLI, node and API references), built from the code at every
   build (they never exist on disk, so they cannot go stale), and the committed results/*.md and
   *.png under results/.
-* `on_page_markdown` replaces a line `<!-- readme-section: TITLE -->` with the README section
-  whose heading starts with TITLE, down to the next heading of the same or a higher level, less
-  the subsections that another marker (on any page) shows, so that no text appears twice.
+* `on_page_markdown` replaces `<!-- generated: NAME -->` with docgen.SNIPPETS[NAME]() (e.g. the
+  policy specs from the policy registry), `<!-- results-list -->` with the results files, and a
+  line `<!-- readme-section: TITLE -->` with the README section whose heading starts with TITLE,
+  down to the next heading of the same or a higher level, less the subsections that another
+  marker (on any page) shows, so that no text appears twice.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ README = REPO / "README.md"
 DOCS = REPO / "docs"
 MARKER = re.compile(r"^<!-- readme-section: (.+?) -->$", re.M)
 RESULTS_LIST = "<!-- results-list -->"
+SNIPPET = re.compile(r"^<!-- generated: ([a-z-]+) -->$", re.M)
 
 
 # ------------------------------------------------------------------------ README sections
@@ -108,6 +111,7 @@ def results_list() -> str:
 def on_page_markdown(markdown: str, page, config, files) -> str:
     if RESULTS_LIST in markdown:
         markdown = markdown.replace(RESULTS_LIST, results_list())
+    markdown = SNIPPET.sub(lambda m: docgen.SNIPPETS[m.group(1)](), markdown)
     if "readme-section" not in markdown:
         return markdown
     text = README.read_text()
