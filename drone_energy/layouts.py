@@ -3,7 +3,7 @@
 `belief` and `true_level` are std_msgs/Float64MultiArray with one dimension
 whose label lists the fields, so any tool can parse them by name:
 
-    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe
+    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe|risk_critical|risk_failure
     true_level:  step|level|reading|cost
 
 These layouts are a published interface (README "ROS 2 runtime"): append new
@@ -17,27 +17,35 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe")
+BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe",
+                 "risk_critical", "risk_failure")
+#: Fields every belief message has: those recorded before the risk fields were appended have only these.
+BELIEF_REQUIRED = 8
 TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")
 
 
-def unpack(fields: Sequence[str], label: str, data: Sequence[float]) -> dict[str, float]:
-    """{field: value} from a layout label and its data; ValueError if the layout is not `fields`."""
+def unpack(fields: Sequence[str], label: str, data: Sequence[float], required: int | None = None) -> dict[str, float]:
+    """{field: value} from a layout label and its data; ValueError if the layout is not `fields`.
+
+    The first `required` fields (default: all) must be there: a message written before later fields were
+    appended parses too, with those fields absent.
+    """
     names = label.split("|") if label else list(fields)
-    if list(names[: len(fields)]) != list(fields) or len(data) < len(fields):
+    n = max(required or len(fields), min(len(names), len(fields)))
+    if list(names[:n]) != list(fields[:n]) or len(data) < n:
         raise ValueError(f"unexpected layout {label!r} with {len(data)} values (expected {'|'.join(fields)})")
     return dict(zip(names, (float(v) for v in data), strict=False))
 
 
-def unpack_msg(fields: Sequence[str], msg: Any) -> dict[str, float]:
+def unpack_msg(fields: Sequence[str], msg: Any, required: int | None = None) -> dict[str, float]:
     """`unpack` of any Float64MultiArray-shaped object (a rclpy message or a decoded bag message)."""
     dims = msg.layout.dim
-    return unpack(fields, dims[0].label if dims else "", msg.data)
+    return unpack(fields, dims[0].label if dims else "", msg.data, required)
 
 
 def parse_belief(msg: Any) -> dict[str, float]:
     """The `belief` message as {field: value}; `step` is exact (an integer in a float64)."""
-    return unpack_msg(BELIEF_FIELDS, msg)
+    return unpack_msg(BELIEF_FIELDS, msg, BELIEF_REQUIRED)
 
 
 def parse_true_level(msg: Any) -> dict[str, float]:

@@ -8,7 +8,7 @@ and battery resets or swaps. `flights` cuts a series into `Flight`s on the
 decision-step grid (`step_seconds`):
 
 * steps come from the stamps exactly as the belief_node takes them
-  (`msg_adapters.battery.StepClock`: step = round((stamp - start) / period),
+  (`drone_energy.step_clock.StepClock.step_of`: step = round((stamp - start) / period),
   the first reading of a step is used, a later one is out of order, a step
   with no reading is a missed reading); a jump beyond `max_gap` steps
   starts a new flight, where the node would reject the reading;
@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from msg_adapters.battery import StepClock
+from drone_energy.step_clock import StepClock
 
 SEC = 1_000_000_000
 
