@@ -39,6 +39,7 @@ from drone_energy.policies import TablePolicy
 from drone_energy.solver import solve_exact
 from drone_energy.supervisor import Supervisor, proc_stats
 from msg_adapters.battery import OcvCurve, fill_battery_state, gauge_channel, gauge_fraction
+from msg_adapters.logs.rosbag import decoded_percents
 from msg_adapters.runtime import belief_msg, true_level_msg
 
 LIB = Path(sys.prefix) / "lib" / "drone_energy"
@@ -174,7 +175,7 @@ def main() -> None:
     times, steps = [], 0
     for _ in range(args.repeats):
         start = time.perf_counter()
-        results = replay.replay(mission.load([path]), params, policy)
+        results = replay.replay(mission.load([path]), params, policy, percents_of=decoded_percents)
         times.append(time.perf_counter() - start)
         steps = sum(r.steps for r in results)
         assert sum(r.mismatches for r in results) == 0

@@ -16,7 +16,7 @@ Steps missing from the recording (lost messages) are counted as gaps; the
 controller is re-synchronized on the next recorded belief.
 
 On a recording without belief messages (another planner's or a pilot's
-flight: `drone_energy.logs` missions from readings), `what_if` runs our
+flight: missions from readings, `drone_energy.logs`), `what_if` runs our
 controller on the recorded readings and sets what it would have done beside
 what was recorded. The battery's true levels are estimated by the smoother
 (`fit.smooth`, recorded charges, estimated where detected); each step's
@@ -32,6 +32,7 @@ failures (below 0).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,7 +42,6 @@ from drone_energy.mission import DroneLog, Mission, missions
 from drone_energy.model import ModelParams, next_level, step_cost
 from drone_energy.onboard import DroneController
 from drone_energy.policies import Policy
-from msg_adapters.battery import OcvCurve, read_battery_state
 
 #: At most this many mismatch descriptions are kept per mission.
 KEEP = 5
@@ -79,16 +79,6 @@ class MissionResult:
 
 def _same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
-
-
-def decoded_percents(log: DroneLog, ocv: OcvCurve) -> set[float]:
-    """Percent values msg_adapters.battery decodes from the drone's recorded BatteryState messages."""
-    out: set[float] = set()
-    for t, msg in log.battery:
-        r = read_battery_state(msg, ocv, t)
-        if r.percent is not None:
-            out.add(r.percent)
-    return out
 
 
 def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_steps: int = 5,
@@ -169,11 +159,12 @@ def _cost(m: Mission, params: ModelParams, res: MissionResult) -> None:
 
 
 def replay(logs: dict[str, DroneLog], params: ModelParams, policy: Policy, silence_steps: int = 5,
-           ocv: OcvCurve | None = None) -> list[MissionResult]:
-    ocv = ocv or OcvCurve()
+           percents_of: Callable[[DroneLog], set[float]] | None = None) -> list[MissionResult]:
+    """Replay every mission; `percents_of(log)`: the percents the node could have read from the drone's
+    recorded BatteryState messages (`msg_adapters.logs.rosbag.decoded_percents`; None: not checked)."""
     out: list[MissionResult] = []
     for log in logs.values():
-        percents = decoded_percents(log, ocv) if log.battery else None
+        percents = percents_of(log) if percents_of is not None and log.battery else None
         for m in missions(log):
             out.append(replay_mission(m, params, policy, silence_steps, percents))
     return out

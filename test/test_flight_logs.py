@@ -13,10 +13,10 @@ from logdata import DATA, write_ulog
 from pyulog import ULog
 from ros_probe import exe
 
-from drone_energy import logs
-from drone_energy.logs import dataflash
 from drone_energy.logs.charges import fit_flights
 from drone_energy.nodes.belief_node import PARAMETERS
+from msg_adapters import logs
+from msg_adapters.logs import dataflash
 
 CLI = [sys.executable, "-m", "drone_energy.cli"]
 ULG = DATA / "px4_simulated.ulg"

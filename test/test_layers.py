@@ -49,15 +49,8 @@ ROS_FREE_RUNNER = ("drone_energy.swarm", "drone_energy.swarm.runner", "drone_ene
 
 # Known exceptions, each with the helper whose issue removes it; delete an entry when its fix lands
 # (the tests warn about an entry that no longer applies).
-KNOWN_BLOCKED = {
-    # i14 (bag/mission/replay): mission reads belief/true_level through msg_adapters.runtime (std_msgs)
-    "drone_energy.mission": "i14",
-    "drone_energy.replay": "i14",  # imports mission
-}
-KNOWN_LAYER_EDGES = {
-    ("drone_energy.mission", "msg_adapters.runtime"): "i14",  # the message field layouts, ROS-free, in the core
-    ("drone_energy.replay", "msg_adapters.battery"): "i14",  # OcvCurve and the gauge reading, pure logic
-}
+KNOWN_BLOCKED: dict[str, str] = {}
+KNOWN_LAYER_EDGES: dict[tuple[str, str], str] = {}
 KNOWN_CYCLES = {
     # i13: sim/autopilot_emulator.py still calls model.load_params, a lazy shim over config.load_params
     frozenset({"drone_energy.model", "drone_energy.config"}): "i13",

@@ -16,10 +16,11 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from scipy.stats import multivariate_normal
 
-from drone_energy import fit, gof, logs, mission
+from drone_energy import fit, gof, mission
 from drone_energy.logs.charges import fit_flights
 from drone_energy.policies import policy_from_spec
 from drone_energy.replay import what_if
+from msg_adapters import logs
 
 CLI = [sys.executable, "-m", "drone_energy.cli"]
 OPTS = logs.ReadOptions(step_seconds=10.0)
@@ -222,7 +223,7 @@ def test_no_readings_is_a_one_line_error(tmp_path):
 
 
 def test_offline_readers_import_no_ros(tmp_path):
-    """mission, replay, fit, gof and the log extraction work with every ROS package unimportable."""
+    """mission, replay, fit, gof, the extraction and the bag reader work with every ROS package unimportable."""
     code = (
         "import sys, importlib.abc\n"
         "class Block(importlib.abc.MetaPathFinder):\n"
@@ -232,9 +233,9 @@ def test_offline_readers_import_no_ros(tmp_path):
         "            raise ImportError('blocked: ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
         "from drone_energy import mission, replay, fit, gof, calibration\n"
-        "from drone_energy.logs import charges, series, rosbag\n"
+        "from drone_energy.logs import charges, series\n"
         f"logs = mission.load([{str(DATA / 'rosbags_cmd')!r}])\n"
-        "from drone_energy import logs as L\n"
+        "from msg_adapters import logs as L\n"  # the bag reader too: BatteryState decoded without ROS
         f"print(len(L.load([{str(DATA / 'rosbags_cmd')!r}], L.ReadOptions(step_seconds=10.0))))\n"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

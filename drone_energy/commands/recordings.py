@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from drone_energy.errors import ConfigError
-from drone_energy.logs import MIN_JUMP, Flight, ReadOptions, flights, kind_of, read_series
+from drone_energy.logs import MIN_JUMP, Flight, flights
 from drone_energy.mission import Mission
 from msg_adapters.battery import DEFAULT_CELLS, OcvCurve
+from msg_adapters.logs import ReadOptions, kind_of, read_series
 
 
 def add_options(p: argparse.ArgumentParser) -> None:

@@ -43,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{path}: published {n} messages in {seconds:.2f} s (rate x{args.rate:g})")
         return 0
     from drone_energy import mission, replay
+    from msg_adapters.logs.rosbag import decoded_percents
 
     if args.silence_steps < 1:
         raise ConfigError(f"--silence-steps must be >= 1 (got {args.silence_steps})")
@@ -53,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     if rec.flights:
         return run_what_if(args, rec, params, policy, start)
     logs = mission.load(args.recordings)
-    results = replay.replay(logs, params, policy, args.silence_steps)
+    ocv = recordings.read_options(args).ocv
+    results = replay.replay(logs, params, policy, args.silence_steps, lambda log: decoded_percents(log, ocv))
     seconds = time.perf_counter() - start
     steps = sum(r.steps for r in results)
     bad = sum(r.mismatches for r in results)

@@ -92,3 +92,14 @@ def _not_charging(times: list[int], status: list[int]) -> list[tuple[int, int]] 
     if start is not None:
         out.append((start, times[-1] + 1))
     return out
+
+
+def decoded_percents(log, ocv: OcvCurve | None = None) -> set[float]:
+    """Percent values the belief_node decodes from a drone's recorded BatteryState messages (`mission.DroneLog`)."""
+    ocv = ocv or OcvCurve()
+    out: set[float] = set()
+    for t, msg in log.battery:
+        r = read_battery_state(msg, ocv, t)
+        if r.percent is not None:
+            out.add(r.percent)
+    return out
