@@ -15,10 +15,11 @@ started per env). Every `eval_every` episodes the greedy actor is scored by the
 numpy runtime on fixed evaluation draws (common random numbers); the best one
 is kept.
 
-Layout, top to bottom: the `Preset` (one doc under each field), the networks,
-the explicit `TrainState` and the per-round `Schedule`, then the steps
-(`setup`, `explore`, `update`, `run_round`, `evaluate_checkpoint`) and `train`,
-which only calls them in order. The replay buffer is in `learn/buffer.py`.
+Layout, top to bottom: the `Preset` (one doc under each field), the explicit
+`TrainState` and the per-round `Schedule`, then the steps (`setup`, `explore`,
+`update`, `run_round`, `evaluate_checkpoint`) and `train`, which only calls them
+in order. The networks are in `learn/nets.py`, the replay buffer in
+`learn/buffer.py`.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from drone_energy.actor_runtime import ACTION_MAPPINGS, Actor, ActorPolicy, Netw
 from drone_energy.evaluate import Draws, Evaluation, draw, evaluate
 from drone_energy.learn.buffer import ReplayBuffer, Step, preload, store
 from drone_energy.learn.env import BatchEnv
+from drone_energy.learn.nets import ActorNet, CriticNet
 from drone_energy.model import FULL, ModelParams
 
 
@@ -146,48 +148,6 @@ PRESETS = {
         critic_input_scale=10.0,
     ),
 }
-
-
-def mlp(sizes: list[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
-
-
-class ActorNet(nn.Module):
-    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...]) -> None:
-        super().__init__()
-        self.body = mlp([n_obs, *hidden, n_act])
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.sigmoid(self.body(obs))
-
-    def to_numpy(self) -> Network:
-        linears = [m for m in self.body if isinstance(m, nn.Linear)]
-        return Network([(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) for m in linears])
-
-
-class CriticNet(nn.Module):
-    """Q(obs, u). `input_scale` multiplies the inputs: Q has a step where 100 u_s crosses the
-    belief mean, and resolving it to a % point needs first-layer weights of 100 / input_scale.
-
-    `relative`: the critic also sees u - ref, ref = xhat/100 (the belief mean the action mapping
-    compares u with), so that step sits at 0 of an input for every state, not on a
-    state-dependent line; the actor's gradient still flows through u."""
-
-    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...], input_scale: float = 1.0,
-                 relative: bool = False) -> None:
-        super().__init__()
-        self.body = mlp([n_obs + n_act * (2 if relative else 1), *hidden, 1])
-        self.input_scale = input_scale
-        self.relative = relative
-
-    def forward(self, obs: torch.Tensor, act: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
-        parts = [obs, act, act - ref] if self.relative else [obs, act]
-        return self.body(self.input_scale * torch.cat(parts, dim=1))
 
 
 @dataclass

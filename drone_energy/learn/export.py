@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 
 from drone_energy.actor_runtime import ONNX, Actor, write_actor
-from drone_energy.learn.ddpg import ActorNet
+from drone_energy.learn.nets import ActorNet
 
 
 def torch_actor(actor: Actor) -> ActorNet:
