@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from drone_energy.swarm import SwarmSummary, format_table
-from drone_energy.swarm.children import Restart
+from drone_energy.swarm.children import ChildUsage, Restart, RunnerUsage, Usage
 from drone_energy.swarm.report import BaselineResult, DroneResult, Verification
 
 
@@ -29,7 +29,10 @@ def test_a_checked_run_flattens_the_check_into_the_json():
     rows = [DroneResult(i, 10.0 + i, 10.0 + i, True, True, True, 1, 0, 5, 0, baseline_cost=20.0) for i in range(2)]
     rows[1].first_mismatch_step = None
     check = Verification(True, [], 21.0, 21.0, 10.5, 10.5, 0, rows, BaselineResult("failsafe:30", 40.0, 20.0), "m.json")
-    s = _summary(check=check, restarts=[Restart(1, 6, True, 0.5)], graph_seconds=1.5, wall_seconds=3.0)
+    usage = Usage([ChildUsage("belief_0", 11, 0, False, 1.5, 80.0, 40.0)], RunnerUsage(2.0, 90.0),
+                  1.5, 80.0, 40.0, 1.5, 80.0, 40.0)
+    s = _summary(check=check, restarts=[Restart(1, 6, True, 0.5)], graph_seconds=1.5, wall_seconds=3.0,
+                 processes=usage)
     d = json.loads(json.dumps(s.to_dict()))
     assert d["ok"] and d["decisions_match"] and d["total_cost"] == 21.0 and d["mismatched_drones"] == []
     assert d["per_drone"][0] == {"drone": 0, "cost": 10.0, "offline_cost": 10.0, "decisions_match": True,
@@ -38,5 +41,9 @@ def test_a_checked_run_flattens_the_check_into_the_json():
     assert d["baseline"] == {"policy": "failsafe:30", "total_cost": 40.0, "mean_cost": 20.0}
     assert d["restarts"] == [{"drone": 1, "restored_step": 6, "recovered": True, "seconds": 0.5}]
     assert list(d)[-3:] == ["wall_seconds", "errors", "ok"]
+    # what experiments/scaling.py and bench/bench_swarm_modes.py read
+    assert d["processes"]["runner"]["cpu_seconds"] == 2.0 and d["processes"]["children"][0]["name"] == "belief_0"
+    assert d["processes"]["total_peak_pss_mib"] == 40.0
     table = format_table(s)
     assert "failsafe:30 (offline)" in table and "graph 1.5 s" in table and "total" in table
+    assert "CPU 1.5 s in children" in table

@@ -129,22 +129,49 @@ def stop_order(sup: Supervisor) -> list[Child]:
     return sorted(sup.children, key=lambda c: rank.get(c.name, 1))
 
 
-def process_stats(sup: Supervisor) -> dict[str, object]:
-    """CPU and peak memory of every child (the monitor among them) and of this runner."""
-    rows = []
-    for c in sup.children:
-        rows.append({"name": c.name, "pid": c.pid, "returncode": c.popen.returncode, "sigkilled": c.killed,
-                     "cpu_seconds": c.stats.cpu_seconds if c.stats else None,
-                     "peak_rss_mib": c.peak_rss_mib, "peak_pss_mib": c.peak_pss_mib})
+@dataclass
+class ChildUsage:
+    name: str
+    pid: int
+    returncode: int | None
+    sigkilled: bool
+    cpu_seconds: float | None  # None: never sampled alive
+    peak_rss_mib: float
+    peak_pss_mib: float
+
+
+@dataclass
+class RunnerUsage:
+    cpu_seconds: float
+    peak_rss_mib: float
+
+
+@dataclass
+class Usage:
+    """CPU seconds and peak memory of every child (the monitor among them) and of this runner."""
+
+    children: list[ChildUsage]
+    runner: RunnerUsage
+    belief_cpu_seconds: float
+    belief_peak_rss_mib: float
+    belief_peak_pss_mib: float
+    total_cpu_seconds: float
+    total_peak_rss_mib: float
+    total_peak_pss_mib: float
+
+
+def process_stats(sup: Supervisor) -> Usage:
+    rows = [ChildUsage(c.name, c.pid, c.popen.returncode, c.killed, c.stats.cpu_seconds if c.stats else None,
+                       c.peak_rss_mib, c.peak_pss_mib) for c in sup.children]
     own = resource.getrusage(resource.RUSAGE_SELF)
-    belief = [r for r in rows if r["name"].startswith("belief")]
-    return {
-        "children": rows,
-        "runner": {"cpu_seconds": own.ru_utime + own.ru_stime, "peak_rss_mib": own.ru_maxrss / 1024},
-        "belief_cpu_seconds": sum(r["cpu_seconds"] or 0 for r in belief),
-        "belief_peak_rss_mib": sum(r["peak_rss_mib"] for r in belief),
-        "belief_peak_pss_mib": sum(r["peak_pss_mib"] for r in belief),
-        "total_cpu_seconds": sum(r["cpu_seconds"] or 0 for r in rows),
-        "total_peak_rss_mib": sum(r["peak_rss_mib"] for r in rows),
-        "total_peak_pss_mib": sum(r["peak_pss_mib"] for r in rows),
-    }
+    belief = [r for r in rows if r.name.startswith("belief")]
+    return Usage(
+        children=rows,
+        runner=RunnerUsage(own.ru_utime + own.ru_stime, own.ru_maxrss / 1024),
+        belief_cpu_seconds=sum(r.cpu_seconds or 0 for r in belief),
+        belief_peak_rss_mib=sum(r.peak_rss_mib for r in belief),
+        belief_peak_pss_mib=sum(r.peak_pss_mib for r in belief),
+        total_cpu_seconds=sum(r.cpu_seconds or 0 for r in rows),
+        total_peak_rss_mib=sum(r.peak_rss_mib for r in rows),
+        total_peak_pss_mib=sum(r.peak_pss_mib for r in rows),
+    )

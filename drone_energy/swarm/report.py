@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from drone_energy.swarm.children import Restart
+from drone_energy.swarm.children import Restart, Usage
 
 
 @dataclass
@@ -86,7 +86,7 @@ class SwarmSummary:
     teardown_seconds: float = 0.0
     teardown_sigkilled: list[str] = field(default_factory=list)
     shm_files_removed: int = 0
-    processes: dict[str, Any] = field(default_factory=dict)  # swarm.children.process_stats
+    processes: Usage | None = None  # after the teardown
     bag_recovered: list[str] | None = None
     bag_messages: dict[str, int] | None = None
     interrupted: str | None = None
@@ -107,7 +107,11 @@ class SwarmSummary:
                 continue
             if f.name == "wall_seconds" and self.check is not None:
                 out.update(_check_dict(self.check))
-            out[f.name] = [asdict(r) for r in value] if f.name == "restarts" else value
+            if f.name == "restarts":
+                value = [asdict(r) for r in value]
+            elif f.name == "processes":
+                value = asdict(value) if value is not None else {}
+            out[f.name] = value
         if self.check is None:
             out.update({"decisions_match": False, "total_cost": None, "offline_total_cost": None})
         out["ok"] = self.ok
@@ -156,8 +160,8 @@ def format_table(s: SwarmSummary) -> str:
                  f"domain {s.domain_id}: " + ", ".join(t))
     p = s.processes
     if p:
-        lines.append(f"CPU {p['total_cpu_seconds']:.1f} s in children (belief {p['belief_cpu_seconds']:.1f} s), "
-                     f"peak RSS {p['total_peak_rss_mib']:.0f} MiB, PSS {p['total_peak_pss_mib']:.0f} MiB")
+        lines.append(f"CPU {p.total_cpu_seconds:.1f} s in children (belief {p.belief_cpu_seconds:.1f} s), "
+                     f"peak RSS {p.total_peak_rss_mib:.0f} MiB, PSS {p.total_peak_pss_mib:.0f} MiB")
     if s.bag:
         lines.append(f"bag: {s.bag}")
     for e in s.errors:
