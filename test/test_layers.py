@@ -56,7 +56,12 @@ KNOWN_BLOCKED = {
 }
 KNOWN_LAYER_EDGES = {
     ("drone_energy.mission", "msg_adapters.runtime"): "i14",  # the message field layouts, ROS-free, in the core
-    ("drone_energy.replay", "msg_adapters.battery"): "i14",  # OcvCurve and the gauge reading, pure logic
+}
+#: Adapter modules the core may still import, whoever the importer: pure logic that belongs next to the core.
+KNOWN_LAYER_TARGETS = {
+    # i12/i13: msg_adapters/battery.py holds the gauge model (OcvCurve, gauge_channel), the reading
+    # checks and StepClock, none of them a message conversion (replay and the log readers use them)
+    "msg_adapters.battery": "i12",
 }
 KNOWN_CYCLES = {
     # i13: sim/autopilot_emulator.py still calls model.load_params, a lazy shim over config.load_params
@@ -127,7 +132,7 @@ def test_the_graph_is_read():
 
 def test_no_layer_imports_one_above_it():
     bad = {(a, b) for a, targets in GRAPH.items() for b in targets if layer(b) not in MAY_IMPORT[layer(a)]}
-    unexpected = bad - set(KNOWN_LAYER_EDGES)
+    unexpected = {(a, b) for a, b in bad - set(KNOWN_LAYER_EDGES) if not (layer(a) == "core" and b in KNOWN_LAYER_TARGETS)}
     assert not unexpected, "imports against the layers: " + ", ".join(
         f"{a} ({layer(a)}) -> {b} ({layer(b)})" for a, b in sorted(unexpected))
     _stale("layer edges", set(KNOWN_LAYER_EDGES) - bad)
