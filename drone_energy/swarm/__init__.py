@@ -20,12 +20,26 @@ One run (`run_swarm`, swarm/runner.py):
    decision and every drone's cost must equal the mission's);
 6. report (swarm/report.py): a typed `SwarmSummary`, its JSON and the table.
 
-Only swarm/monitor.py imports rclpy, and it runs as a child process.
+Only swarm/monitor.py imports rclpy, and it runs as a child process. The names below are
+imported on first use, so that starting the monitor (`python -m drone_energy.swarm.monitor`)
+does not load the runner, the solver and the bag writer first.
 """
 
-from drone_energy.swarm.options import PREFIX, RECORDED, SERVER_ABOVE, START_STAMP, Fault, SwarmOptions, groups
-from drone_energy.swarm.report import SwarmSummary, format_table
-from drone_energy.swarm.runner import bag_counts, run_swarm
+from __future__ import annotations
 
-__all__ = ["PREFIX", "RECORDED", "SERVER_ABOVE", "START_STAMP", "Fault", "SwarmOptions", "SwarmSummary", "bag_counts",
-           "format_table", "groups", "run_swarm"]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "PREFIX": "options", "RECORDED": "options", "SERVER_ABOVE": "options", "START_STAMP": "options",
+    "Fault": "options", "SwarmOptions": "options", "groups": "options",
+    "SwarmSummary": "report", "format_table": "report",
+    "bag_counts": "runner", "run_swarm": "runner",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
