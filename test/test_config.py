@@ -18,6 +18,7 @@ def test_share_dir_is_the_checkout_then_the_ament_index_then_sys_prefix(tmp_path
     prefix = tmp_path / "install"
     (prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
     (prefix / "share" / "ament_index" / "resource_index" / "packages" / "drone_energy").write_text("")
+    (prefix / "share" / "drone_energy").mkdir()
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
     assert config.share_dir() == prefix / "share" / "drone_energy"
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "elsewhere"))
