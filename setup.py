@@ -17,8 +17,9 @@ INSTALL_REQUIRES = [
     "torch==2.13.0",  # the CPU build on disk; a looser pin pulls a multi-GB CUDA build
     "numpy",
     "scipy",
-    "mcap",
-    "mcap-ros2-support",
+    "mcap>=1.6",  # Writer.flush() (the recorder's crash-safe chunks) appeared in 1.6
+    "mcap-ros2-support>=0.5",  # DecoderFactory, the public decoding API (bag.BagReader)
+    "pyulog>=1.0",  # PX4 ULog flight logs (drone_energy.logs.ulog)
     "pymavlink",
     "pyserial",  # pymavlink's serial links (mavlink_bridge connection:=/dev/ttyUSB0)
     "pyyaml",
@@ -40,6 +41,14 @@ TEST_REQUIRES = [
     "colcon-ros",
     "colcon-python-setup-py",
     "colcon-bash",
+]
+# The documentation site (scripts/docs.sh, test/test_docs.py): pinned, since a strict build's
+# warnings change between versions.
+DOCS_REQUIRE = [
+    "mkdocs==1.6.1",
+    "mkdocs-material==9.8.1",
+    "mkdocstrings[python]==1.0.8",
+    "mkdocstrings-python==2.0.11",
 ]
 # Peer learners for bench/peer_sb3.py only (not needed to run or test the package).
 PEERS_REQUIRE = ["stable-baselines3==2.9.2"]
@@ -67,7 +76,7 @@ setup(
     ],
     python_requires=">=3.11",
     install_requires=INSTALL_REQUIRES,
-    extras_require={"test": TEST_REQUIRES, "peers": PEERS_REQUIRE},
+    extras_require={"test": TEST_REQUIRES, "docs": DOCS_REQUIRE, "peers": PEERS_REQUIRE},
     zip_safe=True,
     maintainer="drone_energy maintainers",
     description="Onboard energy management for drone swarms (ROS 2 Jazzy, Python)",
