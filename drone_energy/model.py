@@ -11,7 +11,6 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -109,14 +108,6 @@ def _validate(p: ModelParams) -> None:
         fail("horizon", "must be an integer >= 1")
     if not 0 <= p.discount < 1:
         fail("discount", "must lie in [0, 1)")
-
-
-def load_params(path: str | Path | None = None) -> ModelParams:
-    """`drone_energy.config.load_params`, kept here for sim/autopilot_emulator.py until it imports
-    config (its owner, helper i13, is rewriting it); config imports this module, hence the lazy import."""
-    from drone_energy.config import load_params as load
-
-    return load(path)
 
 
 # --------------------------------------------------------------------------- cost

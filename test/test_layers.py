@@ -49,14 +49,8 @@ ROS_FREE_RUNNER = ("drone_energy.swarm", "drone_energy.swarm.runner", "drone_ene
 
 # Known exceptions, each with the helper whose issue removes it; delete an entry when its fix lands
 # (the tests warn about an entry that no longer applies).
-KNOWN_BLOCKED = {
-    # i14 (bag/mission/replay): mission reads belief/true_level through msg_adapters.runtime (std_msgs)
-    "drone_energy.mission": "i14",
-    "drone_energy.replay": "i14",  # imports mission
-}
-KNOWN_LAYER_EDGES = {
-    ("drone_energy.mission", "msg_adapters.runtime"): "i14",  # the message field layouts, ROS-free, in the core
-}
+KNOWN_BLOCKED: dict[str, str] = {}
+KNOWN_LAYER_EDGES: dict[tuple[str, str], str] = {}
 #: Adapter modules the core may still import, whoever the importer: pure logic that belongs next to the core.
 KNOWN_LAYER_TARGETS = {
     # i12/i13: msg_adapters/battery.py holds the gauge model (OcvCurve, gauge_channel), the reading
@@ -64,8 +58,6 @@ KNOWN_LAYER_TARGETS = {
     "msg_adapters.battery": "i12",
 }
 KNOWN_CYCLES = {
-    # i13: sim/autopilot_emulator.py still calls model.load_params, a lazy shim over config.load_params
-    frozenset({"drone_energy.model", "drone_energy.config"}): "i13",
     # i11: the budget:K spec (policies) solves through safety.solve_budget, which builds a TablePolicy
     frozenset({"drone_energy.policies", "drone_energy.safety"}): "i11",
 }
@@ -136,6 +128,7 @@ def test_no_layer_imports_one_above_it():
     assert not unexpected, "imports against the layers: " + ", ".join(
         f"{a} ({layer(a)}) -> {b} ({layer(b)})" for a, b in sorted(unexpected))
     _stale("layer edges", set(KNOWN_LAYER_EDGES) - bad)
+    _stale("layer targets", {t for t in KNOWN_LAYER_TARGETS if not any(b == t and layer(a) == "core" for a, b in bad)})
 
 
 def test_the_core_never_imports_the_cli_nodes_or_runner():
