@@ -59,6 +59,7 @@ CONSOLE_SCRIPTS = [
     "recorder_node = drone_energy.nodes.recorder_node:main",
     "belief_node = drone_energy.nodes.entry:belief_node",
     "sim_node = drone_energy.nodes.entry:sim_node",
+    "charger_node = drone_energy.nodes.entry:charger_node",
     "mavlink_bridge = drone_energy.nodes.mavlink_bridge:main",
     "autopilot_emulator = sim.autopilot_emulator:main",
 ]

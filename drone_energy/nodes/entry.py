@@ -46,3 +46,7 @@ def belief_node() -> int:
 
 def sim_node() -> int:
     return run("sim.sim_node")
+
+
+def charger_node() -> int:
+    return run("drone_energy.nodes.charger_node")

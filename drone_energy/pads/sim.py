@@ -79,6 +79,28 @@ class PadPolicy(Protocol):
         ...
 
 
+def queue_order(p: ModelParams, allocator: str, mean: np.ndarray, var: np.ndarray, since: np.ndarray,
+                waiting: np.ndarray | None = None) -> np.ndarray:
+    """The order in which queued drones get pads, along the last axis (non-waiting drones last).
+
+    "priority": highest P(x - D < x_safe) over the next flying step first (`risk.step_risk`,
+    issue 11; it saturates at 1 for the very low, who are then ordered by belief mean);
+    "fifo": earliest request first, ties by belief mean. Then the lower index (lexsort is
+    stable). The simulator and the ROS charger_node both order their queue with this.
+    """
+    mean = np.asarray(mean, dtype=float)
+    if allocator == "priority":
+        key = -risk.step_risk(p, mean, np.asarray(var, dtype=float), 0.0)[0]
+    elif allocator == "fifo":
+        key = np.asarray(since, dtype=float)
+    else:
+        raise ValueError(f"allocator must be one of {', '.join(ALLOCATORS)}, got {allocator!r}")
+    tie = mean
+    if waiting is not None:
+        key, tie = np.where(waiting, key, np.inf), np.where(waiting, mean, np.inf)
+    return np.lexsort((tie, np.broadcast_to(key, tie.shape)), axis=-1)
+
+
 @dataclass
 class PadResult:
     """Outcome of one policy on B swarms; every per-swarm array is (B,)."""
@@ -251,17 +273,7 @@ class PadSim:
         if not waiting.any():
             return charge
         free = self.pp.pads - (self.mode == PAD).sum(axis=1)
-        if policy.allocator == "priority":
-            # P(x - D < x_safe) over the next flying step (risk.step_risk, issue 11); it saturates
-            # at 1 for the very low, who are then ordered by belief mean.
-            key = -risk.step_risk(self.p, self.mean, self.var, 0.0)[0]
-        elif policy.allocator == "fifo":
-            key = self.wait_since.astype(float)
-        else:
-            raise ValueError(f"allocator must be one of {', '.join(ALLOCATORS)}, got {policy.allocator!r}")
-        key = np.where(waiting, key, np.inf)
-        # ties: lower mean first (priority), then lower drone index (lexsort is stable)
-        order = np.lexsort((np.where(waiting, self.mean, np.inf), key), axis=1)
+        order = queue_order(self.p, policy.allocator, self.mean, self.var, self.wait_since, waiting)
         rank = np.empty_like(order)
         np.put_along_axis(rank, order, np.arange(N)[None, :].repeat(B, axis=0), axis=1)
         granted = waiting & (rank < free[:, None])
