@@ -34,6 +34,11 @@ class PadMessage:
     var: float = math.nan
 
 
+def pad_service(pad: int) -> str:
+    """The std_srvs/SetBool service that takes pad `pad` out of service (data: false) or back."""
+    return f"pads/pad_{pad}/set_in_service"
+
+
 def request_msg(verb: str, drone: str, mean: float = math.nan, var: float = math.nan) -> DiagnosticStatus:
     values = [] if verb == "release" else [KeyValue(key="mean", value=repr(float(mean))),
                                            KeyValue(key="var", value=repr(float(var)))]

@@ -110,6 +110,7 @@ def _node_cases(tmp_path: Path, port: int) -> list[tuple[str, str, list[str]]]:
         "sim_node": ("/", ["-p", "drones:=1", "-p", "wait_for_nodes:=120.0"]),
         "recorder_node": ("/", ["-p", f"output:={tmp_path / 'bag'}"]),
         "mavlink_bridge": ("/drone_0", ["-r", "__ns:=/drone_0", "-p", f"connection:=tcp:127.0.0.1:{port}"]),
+        "charger_node": ("/site_0", ["-r", "__ns:=/site_0", "-p", "pads:=2"]),
     }
     documented = [exe for exe, *_ in docgen.NODES]
     assert sorted(documented) == sorted(cases), "a node was added to or removed from docgen.NODES: add its case here"

@@ -22,7 +22,7 @@ from std_srvs.srv import SetBool
 from drone_energy.config import load_file
 from drone_energy.nodes.recipe import Param, at_least, declare_parameters, one_of, positive, run_node
 from drone_energy.pads.allocator import Event, PadAllocator
-from msg_adapters.pads import PAD_QOS, event_msg, parse_request, status_msg
+from msg_adapters.pads import PAD_QOS, event_msg, pad_service, parse_request, status_msg
 
 PARAMETERS: tuple[Param, ...] = (
     Param("pads", 2, "C, pads this node allocates", at_least(1)),
@@ -44,7 +44,7 @@ class ChargerNode(Node):
         self.grants = self.create_publisher(DiagnosticStatus, "pads/grant", PAD_QOS)
         self.status = self.create_publisher(DiagnosticArray, "pads/status", 10)
         self.create_subscription(DiagnosticStatus, "pads/request", self.on_request, PAD_QOS)
-        self.pad_services = [self.create_service(SetBool, f"pads/pad_{k}/set_in_service",
+        self.pad_services = [self.create_service(SetBool, pad_service(k),
                                              lambda req, resp, k=k: self.on_service(k, req, resp))
                          for k in range(v["pads"])]
         self.create_timer(v["tick_period"], self.on_tick)
