@@ -36,11 +36,11 @@ def _pack(fields: tuple[str, ...], values: Sequence[float]) -> Float64MultiArray
     return Float64MultiArray(layout=_layout(fields), data=[float(v) for v in values])
 
 
-def belief_msg(decision) -> Float64MultiArray:
-    """An onboard.Decision as the `belief` topic's message."""
+def belief_msg(decision, risk_critical: float = math.nan, risk_failure: float = math.nan) -> Float64MultiArray:
+    """An onboard.Decision as the `belief` topic's message, with the step's risk (risk.step_risk_one)."""
     d = decision
     return _pack(BELIEF_FIELDS, (d.step, d.mean, d.var, d.charge, 1.0 if d.accepted else 0.0,
-                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0))
+                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0, risk_critical, risk_failure))
 
 
 def true_level_msg(step: int, level: float, reading: float, cost: float) -> Float64MultiArray:
