@@ -59,6 +59,7 @@ CONSOLE_SCRIPTS = [
     "recorder_node = drone_energy.nodes.recorder_node:main",
     "belief_node = drone_energy.nodes.entry:belief_node",
     "sim_node = drone_energy.nodes.entry:sim_node",
+    "charger_node = drone_energy.nodes.entry:charger_node",
     "mavlink_bridge = drone_energy.nodes.mavlink_bridge:main",
     "autopilot_emulator = sim.autopilot_emulator:main",
 ]
@@ -73,6 +74,8 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         # shipped actor artifacts (policy spec actor:config/policies/NAME)
         *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("config/policies/*")) if Path(d).is_dir()],
+        # shipped (s_t, S_t) tables, e.g. the onboard risk-constrained one (README "Safety")
+        (f"share/{PACKAGE}/config/policies", glob("config/policies/*.json")),
     ],
     python_requires=">=3.11",
     install_requires=INSTALL_REQUIRES,

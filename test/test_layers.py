@@ -57,10 +57,7 @@ KNOWN_LAYER_TARGETS = {
     # checks and StepClock, none of them a message conversion (replay and the log readers use them)
     "msg_adapters.battery": "i12",
 }
-KNOWN_CYCLES = {
-    # i11: the budget:K spec (policies) solves through safety.solve_budget, which builds a TablePolicy
-    frozenset({"drone_energy.policies", "drone_energy.safety"}): "i11",
-}
+KNOWN_CYCLES: dict[frozenset[str], str] = {}
 
 
 def modules() -> dict[str, Path]:
