@@ -51,10 +51,13 @@ ROS_FREE_RUNNER = ("drone_energy.swarm", "drone_energy.swarm.runner", "drone_ene
 # (the tests warn about an entry that no longer applies).
 KNOWN_BLOCKED: dict[str, str] = {}
 KNOWN_LAYER_EDGES: dict[tuple[str, str], str] = {}
-KNOWN_CYCLES = {
-    # i13: sim/autopilot_emulator.py still calls model.load_params, a lazy shim over config.load_params
-    frozenset({"drone_energy.model", "drone_energy.config"}): "i13",
+#: Adapter modules the core may still import, whoever the importer: pure logic that belongs next to the core.
+KNOWN_LAYER_TARGETS = {
+    # i12/i13: msg_adapters/battery.py holds the gauge model (OcvCurve, gauge_channel), the reading
+    # checks and StepClock, none of them a message conversion (replay and the log readers use them)
+    "msg_adapters.battery": "i12",
 }
+KNOWN_CYCLES: dict[frozenset[str], str] = {}
 
 
 def modules() -> dict[str, Path]:
@@ -118,10 +121,11 @@ def test_the_graph_is_read():
 
 def test_no_layer_imports_one_above_it():
     bad = {(a, b) for a, targets in GRAPH.items() for b in targets if layer(b) not in MAY_IMPORT[layer(a)]}
-    unexpected = bad - set(KNOWN_LAYER_EDGES)
+    unexpected = {(a, b) for a, b in bad - set(KNOWN_LAYER_EDGES) if not (layer(a) == "core" and b in KNOWN_LAYER_TARGETS)}
     assert not unexpected, "imports against the layers: " + ", ".join(
         f"{a} ({layer(a)}) -> {b} ({layer(b)})" for a, b in sorted(unexpected))
     _stale("layer edges", set(KNOWN_LAYER_EDGES) - bad)
+    _stale("layer targets", {t for t in KNOWN_LAYER_TARGETS if not any(b == t and layer(a) == "core" for a, b in bad)})
 
 
 def test_the_core_never_imports_the_cli_nodes_or_runner():
