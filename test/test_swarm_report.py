@@ -40,3 +40,17 @@ def test_a_checked_run_flattens_the_check_into_the_json():
     assert list(d)[-3:] == ["wall_seconds", "errors", "ok"]
     table = format_table(s)
     assert "failsafe:30 (offline)" in table and "graph 1.5 s" in table and "total" in table
+
+
+def test_more_baselines_get_their_own_columns_and_totals():
+    rows = [DroneResult(i, 10.0, 10.0, True, True, True, 1, 0, 5, 0, baseline_cost=12.0,
+                        other_baseline_costs=[20.0]) for i in range(2)]
+    check = Verification(True, [], 20.0, 20.0, 10.0, 10.0, 0, rows, BaselineResult("dp", 24.0, 12.0), "m.json",
+                         [BaselineResult("failsafe:30", 40.0, 20.0)])
+    s = _summary(check=check, wall_seconds=1.0)
+    d = json.loads(json.dumps(s.to_dict()))
+    assert d["other_baselines"] == [{"policy": "failsafe:30", "total_cost": 40.0, "mean_cost": 20.0}]
+    assert d["per_drone"][0]["other_baseline_costs"] == [20.0]
+    table = format_table(s)
+    assert "dp (offline)" in table and "failsafe:30 (offline)" in table
+    assert table.splitlines()[1].split()[-2:] == ["12.0000", "20.0000"]

@@ -26,7 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rec = p.add_mutually_exclusive_group()
     rec.add_argument("--record-dir", metavar="DIR", help="bag directory (default bags/swarm_<N>_<UTC time>)")
     rec.add_argument("--no-record", action="store_true", help="run without the recorder_node")
-    p.add_argument("--baseline", metavar="P", help="also evaluate policy P offline on the same draws (e.g. failsafe:30)")
+    p.add_argument("--baseline", metavar="P", action="append", default=[],
+                   help="also evaluate policy P offline on the same draws (e.g. failsafe:30; repeatable)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds for start-up plus mission (default 900)")
     p.add_argument("--step-timeout", type=float, default=60.0,
                    help="lockstep: seconds the sim waits for a drone's decision before reporting it (default 60)")
@@ -65,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     opts = SwarmOptions(
         drones=args.drones, policy=args.policy, seed=args.seed, steps=args.steps, mode=args.mode, rate=args.rate,
         group=args.group, discovery=args.discovery, record_dir=record, config=args.config, timeout=args.timeout,
-        step_timeout=args.step_timeout, run_dir=args.run_dir, baseline=args.baseline, faults=_faults(args),
+        step_timeout=args.step_timeout, run_dir=args.run_dir, baseline=(args.baseline or [None])[0],
+        other_baselines=args.baseline[1:], faults=_faults(args),
         progress=None if args.json else (lambda msg: print(f"swarm: {msg}", file=sys.stderr, flush=True)),
     )
     with terminate_raises():

@@ -44,6 +44,7 @@ class SwarmOptions:
     silence_steps: int = 5
     run_dir: str | None = None  # logs, table, results (default: a temporary directory)
     baseline: str | None = None  # a policy evaluated offline on the same draws, for comparison
+    other_baselines: list[str] = field(default_factory=list)  # more such policies, in further columns
     faults: list[Fault] = field(default_factory=list)
     progress: Callable[[str], None] | None = None
 

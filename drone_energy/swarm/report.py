@@ -25,6 +25,7 @@ class DroneResult:
     baseline_cost: float | None = None
     first_missing_step: int | None = None
     first_mismatch_step: int | None = None
+    other_baseline_costs: list[float] | None = None  # the other baselines' costs, in their order
 
     @property
     def ok(self) -> bool:
@@ -52,6 +53,7 @@ class Verification:
     per_drone: list[DroneResult]
     baseline: BaselineResult | None
     mission_record: str  # the mission.json written for `drone-energy figures`
+    other_baselines: list[BaselineResult] = field(default_factory=list)
 
 
 #: Keys of the JSON summary that are left out while they have no value (as the runner never reached them).
@@ -117,10 +119,13 @@ class SwarmSummary:
 def _check_dict(v: Verification) -> dict[str, Any]:
     d = asdict(v)
     d["per_drone"] = [{k: x for k, x in asdict(r).items()
-                       if x is not None or k not in ("baseline_cost", "first_missing_step", "first_mismatch_step")}
+                       if x is not None or k not in ("baseline_cost", "first_missing_step", "first_mismatch_step",
+                                                     "other_baseline_costs")}
                       for r in v.per_drone]
     if v.baseline is None:
         del d["baseline"]
+    if not v.other_baselines:
+        del d["other_baselines"]
     return d
 
 
@@ -129,24 +134,27 @@ def format_table(s: SwarmSummary) -> str:
     lines = []
     check = s.check
     base = check.baseline if check else None
+    others = check.other_baselines if check else []
     head = f"{'drone':>5} {'cost (ROS)':>12} {'offline':>12} {'match':>6} {'recharges':>9} {'stragglers':>10}"
-    if base:
-        head += f" {base.policy + ' (offline)':>20}"
+    for b in ([base] if base else []) + others:
+        head += f" {b.policy + ' (offline)':>20}"
     lines.append(head)
     for r in check.per_drone if check else []:
         line = (f"{r.drone:>5} {r.cost:>12.4f} {r.offline_cost:>12.4f} {'yes' if r.ok else 'NO':>6} {r.recharges:>9} "
                 f"{r.stragglers:>10}")
         if base:
             line += f" {r.baseline_cost:>20.4f}"
+        line += "".join(f" {c:>20.4f}" for c in r.other_baseline_costs or [])
         lines.append(line)
     if check is not None:
         total = (f"{'total':>5} {check.total_cost:>12.4f} {check.offline_total_cost:>12.4f} "
                  f"{'yes' if check.decisions_match else 'NO':>6}")
         if base:
-            total += " " * 28 + f"{base.total_cost:>20.4f}"
+            total += " " * 28 + f"{base.total_cost:>20.4f}" + "".join(f" {b.total_cost:>20.4f}" for b in others)
         lines.append(total)
         lines.append(f"{'mean':>5} {check.mean_cost:>12.4f} {check.offline_mean_cost:>12.4f}"
-                     + (" " * 35 + f"{base.mean_cost:>20.4f}" if base else ""))
+                     + (" " * 35 + f"{base.mean_cost:>20.4f}" + "".join(f" {b.mean_cost:>20.4f}" for b in others)
+                        if base else ""))
     t = [f"wall {s.wall_seconds:.1f} s"]
     for value, label in ((s.graph_seconds, "graph"), (s.sim_ready_seconds, "sim ready"),
                          (s.mission_seconds, "mission"), (s.teardown_seconds, "teardown")):

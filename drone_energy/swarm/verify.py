@@ -47,6 +47,8 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
     base = None
     if opts.baseline:
         base, _, _ = simulate(params, policy_from_spec(opts.baseline, params), d, channel=gauge_channel)
+    others = [simulate(params, policy_from_spec(spec, params), d, channel=gauge_channel)[0]
+              for spec in (opts.other_baselines if opts.baseline else [])]
     per_drone: list[DroneResult] = []
     reading, mean, var, charge, level = (np.full((n, steps), np.nan) for _ in range(5))
     for i in range(n):
@@ -68,7 +70,8 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
             replay_match=bool(replay_ok), cost_match=math.isclose(ros_cost, float(costs[i]), rel_tol=1e-12, abs_tol=1e-12),
             recharges=int(sim_rows[i]["recharges"]), stragglers=int(sim_rows[i]["stragglers"]),
             decisions_received=len(b), failures=int(sim_rows[i]["failures"]),
-            baseline_cost=float(base[i]) if base is not None else None)
+            baseline_cost=float(base[i]) if base is not None else None,
+            other_baseline_costs=[float(c[i]) for c in others] or None)
         if not complete:
             row.first_missing_step = next(t for t in range(steps) if t not in b)
         elif not offline_ok:
@@ -86,5 +89,10 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
                             [r.cost for r in per_drone], level=level, steps=steps, mode=opts.mode)
     target = Path(opts.record_dir) if opts.record_dir and Path(opts.record_dir).is_dir() else run_dir
     (target / "mission.json").write_text(json.dumps(record))
+    other_results = []
+    for spec, c in zip(opts.other_baselines if opts.baseline else [], others, strict=True):
+        t = math.fsum(float(v) for v in c)
+        other_results.append(BaselineResult(spec, t, t / n))
     return Verification(not bad, bad, total, offline_total, total / n, offline_total / n,
-                        sum(r.stragglers for r in per_drone), per_drone, baseline, str(target / "mission.json"))
+                        sum(r.stragglers for r in per_drone), per_drone, baseline, str(target / "mission.json"),
+                        other_results)
