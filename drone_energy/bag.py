@@ -29,7 +29,6 @@ import math
 import os
 import re
 import shutil
-import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
@@ -47,6 +46,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_ros2.decoder import DecoderFactory
 
+from drone_energy.config import package_share
 from drone_energy.errors import DroneEnergyError
 
 METADATA = "metadata.yaml"
@@ -113,26 +113,14 @@ def qos_yaml(profiles: Iterable[Qos]) -> str:
 # --------------------------------------------------------------------------- schemas
 
 
-def share_dirs() -> list[Path]:
-    """Ament prefixes' share/ directories where `.msg` files are looked up."""
-    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    prefixes.append(sys.prefix)
-    out: list[Path] = []
-    for p in prefixes:
-        d = Path(p) / "share"
-        if d.is_dir() and d not in out:
-            out.append(d)
-    return out
-
-
 def _msg_file(msgtype: str, ext: str = "msg") -> Path:
     pkg, kind, name = _split_type(msgtype)
-    for share in share_dirs():
-        f = share / pkg / kind / f"{name}.{ext}"
-        if f.is_file():
-            return f
-    where = ", ".join(map(str, share_dirs()))
-    raise BagError(f"{msgtype}: no {kind}/{name}.{ext} in the share/{pkg} of any ament prefix ({where})")
+    share = package_share(pkg)
+    f = share / kind / f"{name}.{ext}"
+    if not f.is_file():
+        raise BagError(f"{msgtype}: no {kind}/{name}.{ext} in {share} (share/{pkg} from the ament index, "
+                       "else under sys.prefix)")
+    return f
 
 
 def _split_type(msgtype: str) -> tuple[str, str, str]:

@@ -20,23 +20,25 @@ PACKAGE = "drone_energy"
 CHECKOUT = Path(__file__).resolve().parent.parent
 
 
-def share_dir() -> Path:
-    """Where config/ lives: the source checkout, else the package's ament share directory.
-
-    The ament index (`ament_index_python`, the lookup `ros2 run` uses: a colcon or ROS
-    install, or a venv laid out by `drone_energy.ros_layout`) is asked when it is installed;
-    without it, or when it does not know the package, share/drone_energy under sys.prefix.
-    """
-    if (CHECKOUT / "config" / "default.yaml").is_file():
-        return CHECKOUT
+def package_share(package: str) -> Path:
+    """share/<package> of an installed package: the ament index's answer (`ament_index_python`, the
+    lookup `ros2 run` uses: AMENT_PREFIX_PATH's prefixes with the package's index marker), else
+    sys.prefix/share/<package> (a venv used without AMENT_PREFIX_PATH, or without the index)."""
     try:  # pure Python, no ROS runtime; comes with the ROS wheels, optional for the core
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     except ImportError:
-        return Path(sys.prefix) / "share" / PACKAGE
+        return Path(sys.prefix) / "share" / package
     try:
-        return Path(get_package_share_directory(PACKAGE))
+        return Path(get_package_share_directory(package))
     except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset
-        return Path(sys.prefix) / "share" / PACKAGE
+        return Path(sys.prefix) / "share" / package
+
+
+def share_dir() -> Path:
+    """Where config/ lives: the source checkout, else the package's share directory (`package_share`)."""
+    if (CHECKOUT / "config" / "default.yaml").is_file():
+        return CHECKOUT
+    return package_share(PACKAGE)
 
 
 DEFAULT_CONFIG = share_dir() / "config" / "default.yaml"
