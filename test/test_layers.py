@@ -52,11 +52,7 @@ ROS_FREE_RUNNER = ("drone_energy.swarm", "drone_energy.swarm.runner", "drone_ene
 KNOWN_BLOCKED: dict[str, str] = {}
 KNOWN_LAYER_EDGES: dict[tuple[str, str], str] = {}
 #: Adapter modules the core may still import, whoever the importer: pure logic that belongs next to the core.
-KNOWN_LAYER_TARGETS = {
-    # i12/i13: msg_adapters/battery.py holds the gauge model (OcvCurve, gauge_channel), the reading
-    # checks and StepClock, none of them a message conversion (replay and the log readers use them)
-    "msg_adapters.battery": "i12",
-}
+KNOWN_LAYER_TARGETS: dict[str, str] = {}  # (i14: replay and the log extraction no longer import msg_adapters.battery)
 KNOWN_CYCLES: dict[frozenset[str], str] = {}
 
 
