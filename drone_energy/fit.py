@@ -50,6 +50,8 @@ FIELDS = (
 )
 _LOG = (False, True, True, False, True)  # optimized on the log scale
 _TINY = 1e-6
+#: A fitted standard deviation below this (% points) counts as at its bound 0.
+_BOUND = 1e-3
 
 
 class FitError(DroneEnergyError):
@@ -68,6 +70,7 @@ class Fit:
     converged: bool
     message: str
     fixed: tuple[str, ...] = ()  # fields kept at their configured values (not identified by the data)
+    at_bound: tuple[str, ...] = ()  # standard deviations fitted at 0 (no SE; the others' SEs hold them there)
 
     def interval(self, key: str, z: float = 1.96) -> tuple[float, float]:
         """The Wald interval estimate +/- z SE (a standard deviation's kept >= 0)."""
@@ -86,6 +89,7 @@ class Fit:
             "steps": self.steps,
             "converged": self.converged,
             "fixed": list(self.fixed),
+            "at_bound": list(self.at_bound),
         }
 
 
@@ -242,13 +246,24 @@ def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = No
     res = minimize(nll_free, res.x, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 4000})
     est = _from_free(full_z(res.x))
     est[~free] = start[~free]
-    hess = _hessian(nll_natural, est[free])
+    est[3] = min(FULL, max(0.0, est[3]))  # xbar0 is a level: the model clamps it to [0, 100]
+    # A standard deviation at its bound 0 has no Hessian there (a smooth gauge's sigma_eta, a steady
+    # consumption's sigma_D): the others' SEs come from the Hessian with it held at 0.
+    at_bound = free & np.array([lg and v < _BOUND for v, lg in zip(est, _LOG, strict=True)])
+    inner = free & ~at_bound
+
+    def nll_inner(v_inner: np.ndarray) -> float:
+        v = est.copy()
+        v[inner] = v_inner
+        return nll_natural(v[free])
+
     se = np.full(est.size, np.nan)
-    try:
-        cov = np.linalg.inv(hess)
-        se[free] = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
-    except np.linalg.LinAlgError:
-        pass
+    if inner.any():
+        try:
+            cov = np.linalg.inv(_hessian(nll_inner, est[inner]))
+            se[inner] = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+        except np.linalg.LinAlgError:
+            pass
     return Fit(
         params=with_values(base, est),
         estimates=dict(zip(names, map(float, est), strict=True)),
@@ -260,6 +275,7 @@ def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = No
         converged=bool(res.success),
         message=str(res.message),
         fixed=tuple(fixed),
+        at_bound=tuple(n for n, b in zip(names, at_bound, strict=True) if b),
     )
 
 

@@ -253,3 +253,13 @@ def test_sample_bag_from_readings_matches_its_belief_topics():
         assert f.commanded and f.steps == b.steps
         assert np.array_equal(f.readings(), b.readings(), equal_nan=True)
         assert np.array_equal(f.charges(), np.float32(b.charges()).astype(float))
+
+
+def test_a_standard_deviation_at_zero_leaves_the_others_their_standard_errors():
+    """A steady discharge (no consumption noise): sigma_D is fitted at 0 and the rest keep finite SEs."""
+    rng = np.random.default_rng(11)
+    y = 95.0 + 2.0 * rng.standard_normal((20, 1)) - 1.2 * np.arange(40)[None, :] + 0.5 * rng.standard_normal((20, 40))
+    f = fit.fit(y, np.zeros_like(y))
+    assert f.at_bound == ("sd_consumption",) and math.isnan(f.stderr["sd_consumption"])
+    assert abs(f.estimates["mean_consumption"] - 1.2) < 4 * f.stderr["mean_consumption"] < 0.05
+    assert abs(f.estimates["sd_observation"] - 0.5) < 4 * f.stderr["sd_observation"]

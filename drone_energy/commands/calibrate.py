@@ -129,7 +129,8 @@ def _report(args, result, sol, what, plots: dict, params_file: Path) -> str:
               "|---|---|---|---|---|"]
     for key, sym in FIELDS:
         lo, hi = f.interval(key)
-        fixed = " (fixed: not identified by these data)" if key in f.fixed else ""
+        fixed = (" (fixed: not identified by these data)" if key in f.fixed
+                 else " (at its bound 0)" if key in f.at_bound else "")
         lines.append(f"| {sym} | `{key}` | {f.estimates[key]:.4g}{fixed} | {f.stderr[key]:.3g} | [{lo:.4g}, {hi:.4g}] |")
     opt = "converged" if f.converged else "did NOT converge: " + f.message
     lines += ["", f"Log-likelihood {f.log_likelihood:.2f}; optimizer {opt}.",

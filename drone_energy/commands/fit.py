@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'parameter':<10} {'config key':<18} {'estimate':>10} {'std err':>9} {'95% interval':>20}")
     for key, sym in FIELDS:
         lo, hi = f.interval(key)
-        print(f"{sym:<10} {key:<18} {f.estimates[key]:>10.4f} {f.stderr[key]:>9.4f} {f'[{lo:.3f}, {hi:.3f}]':>20}")
+        note = " (fixed: not identified)" if key in f.fixed else " (at its bound 0)" if key in f.at_bound else ""
+        print(f"{sym:<10} {key:<18} {f.estimates[key]:>10.4f} {f.stderr[key]:>9.4f} {f'[{lo:.3f}, {hi:.3f}]':>20}{note}")
     print_goodness(good)
     if args.out:
         print(f"config written to {args.out} (drone-energy solve --config {args.out})")
