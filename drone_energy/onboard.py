@@ -98,8 +98,11 @@ class DroneController:
             mean, var = belief.step_one(self.params, self._mean, self._var, self.last_charge, y)
         self.missed_in_a_row = 0 if accepted else self.missed_in_a_row + 1
         failsafe = failsafe or self.missed_in_a_row >= self.silence_steps
-        policy = self.policy_at(self.step)
-        act_one = self._act_one if policy is self.policy else getattr(policy, "act_one", None)
+        if self.after_horizon is None or self.step < self.params.horizon:
+            policy, act_one = self.policy, self._act_one
+        else:
+            policy = self.after_horizon
+            act_one = getattr(policy, "act_one", None)
         if failsafe:
             charge = clip_one(mean, FULL - mean)
         elif act_one is not None:

@@ -198,7 +198,7 @@ class BeliefNode(Node):
         self.missed_steps = 0  # predict-only steps with no reading at all (gaps, watchdog)
         self.last: Decision | None = None
         self.last_risk = (math.nan, math.nan)
-        self.last_reading_at: float | None = None  # steady time
+        self.last_reading_ns: int | None = None  # node time of the last reading
         self.in_failsafe = False
         self.unhealthy = False
         self.no_clock = False
@@ -244,11 +244,11 @@ class BeliefNode(Node):
         """The callback's computation: adapt, validate, step; the decisions to publish, in order."""
         self.received += 1
         self.window.received += 1
-        self.last_reading_at = time.monotonic()
-        if self._sim_time_without_clock(now_ns):
+        self.last_reading_ns = now_ns
+        if (now_ns == 0 or self.no_clock) and self._sim_time_without_clock(now_ns):  # node time 0: sim time, no /clock
             self._reject("no_clock")
             return []
-        if self._idle():
+        if self.idle_after_horizon and self._idle():
             self.after_horizon_readings += 1
             return []
         r = read_battery_state(msg, self.ocv, now_ns)
@@ -363,7 +363,8 @@ class BeliefNode(Node):
             if thresholds is not None:
                 s, S = thresholds(d.step, d.var)
                 values.update({"s": float(s), "S": float(S)})
-        silent = time.monotonic() - self.last_reading_at if self.last_reading_at is not None else 0.0
+        now = self.get_clock().now().nanoseconds
+        silent = (now - self.last_reading_ns) / 1e9 if self.last_reading_ns is not None else 0.0
         horizon = self.controller.params.horizon
         level, message = verdict(
             no_clock=self.no_clock, decided=d is not None, step=d.step if d else 0, accepted=bool(d and d.accepted),
@@ -375,7 +376,7 @@ class BeliefNode(Node):
         self.window = Window()
         ns = self.get_namespace()
         array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
+        array.header.stamp.sec, array.header.stamp.nanosec = divmod(now, 1_000_000_000)
         array.status = [diagnostic_status(f"{self.get_fully_qualified_name()}: battery belief", ns, level, message, values)]
         self.diag_pub.publish(array)
 
