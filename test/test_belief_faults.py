@@ -12,6 +12,7 @@ import math
 import signal
 import time
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.parameter import Parameter
@@ -22,9 +23,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
-from drone_energy.commands.common import load_file
+from drone_energy.config import load_file
+from drone_energy.onboard import DroneController
+from drone_energy.policies import TablePolicy
 from drone_energy.risk import step_risk_one
-from drone_energy.solver import solve_stationary
+from drone_energy.solver import solve_exact, solve_stationary
 from msg_adapters.battery import fill_battery_state
 from msg_adapters.runtime import parse_belief
 
@@ -243,3 +246,19 @@ def test_each_step_publishes_its_risk_and_warns_above_max_risk(probe, procs):
     d.status(lambda lv, m, v: lv == DiagnosticStatus.WARN and "above max_risk" in m and "risk_critical" in v,
              what="a risk WARN")
     assert "above max_risk 0.01" in d.stop(procs)
+
+
+def test_max_risk_with_dp_solves_the_table_under_that_constraint(probe, procs):
+    params, options = load_file(None)
+    constrained = TablePolicy.from_solution(solve_exact(params, max_risk=0.05, **options))
+    d = Driver(probe, procs, "/safe", "policy:=dp", "max_risk:=0.05", "miss_after:=0.0", "max_lead_steps:=0.0")
+    fractions = [0.5, 0.45, 0.4, 0.34, 0.3, 0.27, 0.25, 0.6]
+    for k, f in enumerate(fractions):
+        d.send(d.t0 + k * int(PERIOD * SEC), f)
+    probe.wait(lambda: len(d.beliefs) >= len(fractions), 10, "the decisions")
+    ctl = DroneController(params, constrained)
+    want = [ctl.decide(float(np.float32(f)) * 100.0).charge for f in fractions]
+    assert [b["charge"] for b in d.got()] == want and any(want)
+    _, _, values = d.status(lambda lv, m, v: "max_risk" in v)
+    assert float(values["max_risk"]) == 0.05
+    d.stop(procs)

@@ -78,7 +78,9 @@ PARAMETERS: tuple[Param, ...] = (
           "last row, as evaluate.simulate does, so long missions equal the offline evaluator), stationary (the "
           "infinite-horizon (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a "
           "drone) or idle (no more steps until reset_mission)", one_of("policy", "stationary", "idle")),
-    Param("max_risk", 0.0, "WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds this; 0: no warning",
+    Param("max_risk", 0.0, "eps: WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds it; with policy "
+          "dp the table is solved under that per-step chance constraint; 0: the policy table's own eps when it records "
+          "one, else no warning. At run time only the warning level changes (set policy to re-solve)",
           either(equal_to(0.0), lambda v: None if 0 < v < 1 else "", message="must be 0 or in (0, 1)"),
           dynamic=True),
     Param("battery_qos", "sensor_data", "QoS of the battery_state subscription: sensor_data (best effort) or default "
@@ -116,7 +118,8 @@ class BeliefNode(Node):
         p = declare_parameters(self, PARAMETERS, on_change=self.on_parameters)
         params, self.solver_options = load_file(p["config"])
         show_readonly(self, "model", params.to_dict(), "model parameter (from `config`; read-only)")
-        self.policy = policy_from_spec(p["policy"], params, self.solver_options)
+        self.max_risk_param = p["max_risk"]
+        self.policy = self._load_policy(p["policy"], params)
         self.idle_after_horizon = p["after_horizon"] == "idle"
         self.stationary = TablePolicy.from_solution(solve_stationary(params), name="stationary") \
             if p["after_horizon"] == "stationary" else None
@@ -131,7 +134,7 @@ class BeliefNode(Node):
         self.miss_after = p["miss_after"]
         self.max_age_ns = int(round(p["max_age"] * 1e9))
         self.max_catchup = p["max_catchup_steps"]
-        self.max_risk = p["max_risk"]
+        self.max_risk = self._risk_level()
         self.log_once = Throttle(time.monotonic)
         self._reset_counters()
 
@@ -167,21 +170,42 @@ class BeliefNode(Node):
             f"{p['after_horizon']}; waiting for battery_state"
         )
 
+    def _load_policy(self, spec: str, params):
+        """The policy of `spec`; `dp` with max_risk > 0 is solved under that chance constraint (a table solved for it)."""
+        options = dict(self.solver_options)
+        if spec.strip() == "dp" and self.max_risk_param > 0:
+            options["max_risk"] = self.max_risk_param
+        return policy_from_spec(spec, params, options)
+
+    def _risk_level(self) -> float:
+        """The eps the WARN uses: max_risk, else the eps the policy table was solved for (0: none)."""
+        table_eps = getattr(self.policy, "max_risk", None)
+        eps = self.max_risk_param or float(table_eps or 0.0)
+        if self.max_risk_param and table_eps not in (None, self.max_risk_param):
+            self.get_logger().warning(f"policy {self.policy.name} was solved for max_risk {table_eps:g}, not "
+                                      f"{self.max_risk_param:g}: it does not aim at the level warned about")
+        elif self.max_risk_param and table_eps is None and self.max_risk_param > 0:
+            self.get_logger().warning(f"policy {self.policy.name} is not risk-constrained: max_risk "
+                                      f"{self.max_risk_param:g} is a warning level only")
+        return eps
+
     def _after_horizon(self, policy):
         # Time-invariant rules go on as they are; a time-dependent policy hands over to the stationary table.
         return None if isinstance(policy, (StaticPolicy, FailsafePolicy)) else self.stationary  # None: unchanged
 
     def on_parameters(self, changed: dict[str, object]) -> None:
         """The run-time changeable parameters (PARAMETERS with dynamic=True); raising refuses the change."""
+        if "max_risk" in changed:
+            self.max_risk_param = float(changed["max_risk"])
         if "policy" in changed:
-            policy = policy_from_spec(str(changed["policy"]), self.controller.params, self.solver_options)
+            policy = self._load_policy(str(changed["policy"]), self.controller.params)
             self.policy = policy
             self.controller.set_policy(policy)
             self.controller.after_horizon = self._after_horizon(policy)
         if "silence_steps" in changed:
             self.controller.silence_steps = int(changed["silence_steps"])
-        if "max_risk" in changed:
-            self.max_risk = float(changed["max_risk"])
+        if "max_risk" in changed or "policy" in changed:
+            self.max_risk = self._risk_level()
         if "diagnostics_period" in changed:
             self.destroy_timer(self.diag_timer)
             self.diag_timer = self.create_timer(float(changed["diagnostics_period"]), self.publish_diagnostics,
