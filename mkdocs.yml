@@ -84,6 +84,7 @@ nav:
       - results/index.md
       - Paper comparison: results/paper_comparison.md
       - Table 2: results/table2.md
+      - Safety frontier: results/safety_frontier.md
       - Scaling: results/scaling.md
       - DDPG benchmarks: results/ddpg_benchmarks.md
   - Design notes: design.md

@@ -3,7 +3,7 @@
 Each tutorial page marks the code blocks a reader runs with `<!-- journey: run [timeout=S] -->`
 on the line before the block. The test runs a page's marked blocks in order as one bash script
 (so exports and background jobs carry over, as in a reader's terminal), with `set -euo
-pipefail`, in a scratch directory that links the checkout's inputs (config/, bags/, docs/,
+pipefail`, in a scratch directory that links the checkout's inputs (config/, bags/, docs/, test/,
 .venv/). Two substitutions keep parallel runs apart: `ROS_DOMAIN_ID=10` becomes the session's
 claimed domain, TCP port 5760 a free port. Whatever the script leaves running is stopped with
 its process group.
@@ -22,7 +22,7 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 TUTORIALS = REPO / "docs" / "tutorials"
 MARKED = re.compile(r"^<!-- journey: run(?: timeout=(\d+))? -->\n```bash\n(.*?)^```$", re.M | re.S)
-LINKED = ("config", "bags", "docs", ".venv")
+LINKED = ("config", "bags", "docs", "test", ".venv")
 DEFAULT_TIMEOUT = 60
 
 
