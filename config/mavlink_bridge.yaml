@@ -80,6 +80,8 @@
     arm_attempts: 5
     # s, the longest ARM backoff
     backoff_max: 30.0
+    # s from the takeoff ACK to 80 % of takeoff_altitude, before after_takeoff_mode
+    climb_timeout: 60.0
     # s to wait for a COMMAND_ACK before re-sending
     ack_timeout: 1.5
     # sends of one command in all before the cycle fails

@@ -160,6 +160,12 @@ def position(msg: Any) -> v.Position | None:
     return v.Position(lat / 1e7, lon / 1e7)
 
 
+def relative_altitude(msg: Any) -> float:
+    """GLOBAL_POSITION_INT relative_alt (mm above home) in m, NaN if garbled."""
+    mm = as_int(getattr(msg, "relative_alt", None))
+    return mm / 1000.0 if mm is not None and -(2**31) <= mm < 2**31 else math.nan
+
+
 def boot_ms(msg: Any) -> float:
     """time_boot_ms of a message that has it, NaN otherwise."""
     ms = as_int(getattr(msg, "time_boot_ms", None))

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import socket
 import sys
 import tempfile
 import threading
@@ -149,6 +150,19 @@ def offset(lat: float, lon: float, north_m: float, east_m: float) -> tuple[float
             lon + math.degrees(east_m / (6378137.0 * math.cos(math.radians(lat)))))
 
 
+def free_instance() -> int:
+    """A SITL instance (-I N: TCP 5760 + 10 N, 5762 + 10 N) whose ports are free: another SITL may be running."""
+    for n in range(1, 30):
+        try:
+            for port in (5760 + 10 * n, 5762 + 10 * n, 5763 + 10 * n):
+                with socket.socket() as s:
+                    s.bind(("127.0.0.1", port))
+        except OSError:
+            continue
+        return n
+    raise SystemExit("sitl_check: no free SITL instance (ports 5770..6052 busy)")
+
+
 def sitl_binary() -> Path | None:
     value = os.environ.get("ARDUPILOT_SITL", "")
     path = Path(value) if value else None
@@ -204,28 +218,35 @@ def main() -> int:
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    work = tempfile.TemporaryDirectory(prefix="sitl_check_")
+    work = tempfile.mkdtemp(prefix="sitl_check_")  # kept: SITL's logs and the bridge's log, for a look after
     tl = Timeline()
-    sup = Supervisor(Path(work.name) / "logs")
+    sup = Supervisor(Path(work) / "logs")
     probe = None
     try:
-        sup.start("arducopter", [str(binary), "-w", "--model", "quad", "--speedup", str(args.speedup), "-I0",
-                                 "--defaults", defaults_for(binary)], cwd=work.name)
+        n = free_instance()
+        base = 5760 + 10 * n
+        sup.start("arducopter", [str(binary), "-w", "--model", "quad", "--speedup", str(args.speedup), f"-I{n}",
+                                 "--defaults", defaults_for(binary)], cwd=work)
+        tl.add("check", f"SITL instance {n}: bridge on tcp:{base}, ground station on tcp:{base + 2}")
         probe = Probe("/drone_sitl")  # the bridge retries until SITL listens on 5760 (no probing: SITL's first client)
         params = dict(heartbeat_period=1.0, link_timeout=5.0, telemetry_rate=2.0, telemetry_timeout=6.0,
                       ack_timeout=1.5, land_timeout=300.0, charge_timeout=60.0, ready_timeout=180.0,
                       resume="takeoff", takeoff_altitude=15.0, after_takeoff_mode="AUTO", cooldown=30.0)
-        bridge = sup.start("mavlink_bridge", bridge_args("/drone_sitl", "tcp:127.0.0.1:5760", **params))
-        gcs = Gcs("tcp:127.0.0.1:5762", tl)
+        bridge = sup.start("mavlink_bridge", bridge_args("/drone_sitl", f"tcp:127.0.0.1:{base}", **params))
+        gcs = Gcs(f"tcp:127.0.0.1:{base + 2}", tl)
         for name, rate in (("MISSION_CURRENT", 1.0), ("GLOBAL_POSITION_INT", 2.0)):
             gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(M, f"MAVLINK_MSG_ID_{name}"), 1e6 / rate)
         seen_states: list[str] = []
+        last_message = [""]
 
         def watch() -> None:
             d = probe.diag()
             if probe.states and (not seen_states or probe.states[-1] != seen_states[-1]):
                 seen_states.append(probe.states[-1])
-                tl.add("bridge", f"recharge_state {probe.states[-1]} ({d.get('_message', '')})")
+                tl.add("bridge", f"recharge_state {probe.states[-1]}")
+            if d.get("_message") and d["_message"] != last_message[0]:
+                last_message[0] = d["_message"]
+                tl.add("bridge", f"diagnostics: {d['_message']}")
 
         deadline = time.monotonic() + args.timeout
         ok = (check_failsafe if args.failsafe else check_cycle)(gcs, probe, tl, watch, args, deadline)
@@ -238,6 +259,7 @@ def main() -> int:
         print(f"\nsitl_check: {'OK' if ok else 'FAILED'} (logs: {sup.log_dir})")
         return 0 if ok else 1
     finally:
+        print(f"sitl_check: logs in {work}", flush=True)
         if probe is not None:
             probe.close()
         sup.stop_all()
@@ -247,6 +269,7 @@ def main() -> int:
 def check_cycle(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: float) -> bool:
     fly(gcs, tl, items=7)
     gcs.wait(lambda m: gcs.seq >= args.at_item, 240, f"mission item {args.at_item}")
+    gcs.idle(1.5)  # the bridge's own MISSION_CURRENT (2 Hz) has caught up too
     interrupted = gcs.seq
     tl.add("check", f"recharge_cmd 40 at mission item {interrupted}")
     probe.command_until(40.0, lambda: "RETURNING" in probe.states, timeout=20, every=1.0)
@@ -266,7 +289,8 @@ def check_cycle(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: flo
             return False
     d = probe.diag()
     ok = resumed_at == interrupted and d.get("last_outcome") == "completed"
-    tl.add("check", f"interrupted at item {interrupted}, resumed at item {resumed_at}, then item {gcs.seq}: "
+    tl.add("check", f"bridge recorded item {d.get('resume_seq')}; ground station saw the interruption at item "
+                    f"{interrupted}, AUTO resumed at item {resumed_at}, then item {gcs.seq}: "
                     f"{'resumed where it stopped' if ok else 'NOT resumed where it stopped'}")
     return ok
 

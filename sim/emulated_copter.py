@@ -78,6 +78,7 @@ class Copter:
         self.mission_seq = 1 if cfg.start_flying and cfg.mission_items else 0
         self.item_end = time.monotonic() + cfg.item_duration
         self.failsafe = ""
+        self.takeoff_alt = 10.0  # m
         self.boot_t0 = time.monotonic()
         self.boots = 1
         self.battery_messages = 0
@@ -106,6 +107,15 @@ class Copter:
             return float(np.clip(FULL - self.consumed_mah / self.cfg.capacity_mah * FULL, 0.0, FULL))
         return self.level
 
+    def altitude(self, now: float) -> float:
+        """m above home: a takeoff climbs linearly to its altitude in takeoff_duration."""
+        if not self.airborne:
+            return 0.0
+        if self.phase == "taking_off":
+            left = max(0.0, self.phase_end - now) / max(self.cfg.takeoff_duration, 1e-9)
+            return self.takeoff_alt * (1.0 - left)
+        return self.takeoff_alt
+
     def ready(self, now: float) -> bool:
         return now - self.boot_t0 >= self.cfg.arm_delay and not self.failsafe
 
@@ -125,14 +135,14 @@ class Copter:
         if cmd == R.MAV_CMD_DO_SET_MODE:
             if not math.isfinite(p[1]) or int(p[1]) not in MODE_NAMES:
                 return R.MAV_RESULT_FAILED  # as ArduPilot for an unknown mode
-            self.set_mode(int(p[1]), now)
-            return R.MAV_RESULT_ACCEPTED
+            return R.MAV_RESULT_ACCEPTED if self.set_mode(int(p[1]), now) else R.MAV_RESULT_FAILED
         if cmd == R.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm_disarm(p, now)
         if cmd == R.MAV_CMD_NAV_TAKEOFF:
             if not self.armed or self.airborne or self.mode != MODE["GUIDED"]:
                 return R.MAV_RESULT_FAILED
             self.airborne = True
+            self.takeoff_alt = float(p[6]) if math.isfinite(p[6]) and p[6] > 0 else 10.0
             self.phase, self.phase_end = "taking_off", now + self.cfg.takeoff_duration
             self.next_step = now + self.cfg.step_period
             self.event("taking off")
@@ -182,9 +192,14 @@ class Copter:
         self.disarm("disarmed by command")
         return R.MAV_RESULT_ACCEPTED
 
-    def set_mode(self, mode: int, now: float) -> None:
+    def set_mode(self, mode: int, now: float) -> bool:
+        """Enter a mode; False (and the mode unchanged) when ArduCopter would refuse it."""
+        name = MODE_NAMES.get(mode, str(mode))
+        if name == "AUTO" and self.armed and self.phase == "taking_off" and self.altitude(now) < 1.0:
+            self.text(R.MAV_SEVERITY_WARNING, "Auto: Missing Takeoff Cmd")  # as ArduCopter, still on the ground
+            self.text(R.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: init failed")
+            return False
         self.mode = mode
-        name = self.mode_name
         if name in ("RTL", "SMART_RTL") and self.airborne:
             self.phase, self.phase_end = "returning", now + self.cfg.rtl_duration
         elif name == "LAND" and self.airborne:
@@ -197,6 +212,7 @@ class Copter:
             self.item_end = now + self.cfg.item_duration
             self.text(R.MAV_SEVERITY_INFO, f"Mission: {self.mission_seq} {'Takeoff' if self.mission_seq == 1 else 'WP'}")
         self.event(f"mode {name}")
+        return True
 
     def disarm(self, why: str) -> None:
         self.armed = self.airborne = False
@@ -288,9 +304,9 @@ class Copter:
         boot_ms = int((now - self.boot_t0) * 1000) & 0xFFFFFFFF
         if msg_id == R.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             lat, lon = self.position
+            alt_mm = round(self.altitude(now) * 1000)
             return m.global_position_int_encode(time_boot_ms=boot_ms, lat=round(lat * 1e7), lon=round(lon * 1e7),
-                                                alt=584_000 + (10_000 if self.airborne else 0),
-                                                relative_alt=10_000 if self.airborne else 0, vx=0, vy=0, vz=0, hdg=0)
+                                                alt=584_000 + alt_mm, relative_alt=alt_mm, vx=0, vy=0, vz=0, hdg=0)
         if msg_id == R.MAVLINK_MSG_ID_HOME_POSITION:
             lat, lon = self.home
             return m.home_position_encode(latitude=round(lat * 1e7), longitude=round(lon * 1e7), altitude=584_000,

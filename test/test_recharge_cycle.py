@@ -81,6 +81,9 @@ def test_full_cycle_resumes_the_interrupted_mission_item():
     assert m.tick(5.5) is None and m.state == RESUMING  # ready to arm: not reported yet
     m.on_ready(True)
     assert [d.accept(6.0 + i / 10).kind for i in range(3)] == [v.SET_MODE, v.ARM, v.TAKEOFF]
+    m.on_position(HOME, altitude=3.0)
+    assert m.tick(6.5) is None  # ArduCopter refuses AUTO on the ground: the climb comes first
+    m.on_position(HOME, altitude=8.5)  # 80 % of the 10 m takeoff
     req = m.tick(7.0)
     assert req.kind == v.SET_MISSION_CURRENT and req.args == (4,)
     m.on_ack(req.kind, v.ACCEPTED, 7.1)
@@ -105,6 +108,7 @@ def test_px4_resumes_the_mission_item_without_an_ack():
     m.on_battery(70.0, "OK", 1.2)
     m.on_ready(True)
     assert [d.accept(2.0 + i / 10).kind for i in range(3)] == [v.SET_MODE, v.ARM, v.TAKEOFF]
+    m.on_position(HOME, altitude=9.0)
     req = m.tick(3.0)
     assert req.kind == v.SET_MISSION_CURRENT and req.args == (5,)
     m.on_mission_current(5)  # no ACK comes; the next MISSION_CURRENT shows it

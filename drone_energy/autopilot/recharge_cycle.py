@@ -9,7 +9,7 @@
                         rises (an autopilot reboot there is a battery swap); external: a pad or
                         an operator confirms; charge_timeout)
          --> RESUMING  (resume=takeoff: ready to arm (SYS_STATUS pre-arm), resume_mode, ARM with
-                        backoff, TAKEOFF, the interrupted mission item, after_takeoff_mode)
+                        backoff, TAKEOFF, climbed to 80 %, the interrupted mission item, after_takeoff_mode)
          --> IDLE      (completed; a cool-down follows)
     any step --(DENIED / FAILED / UNSUPPORTED / CANCELLED ACK, no ACK after max_attempts,
                 a wait past its timeout, an operator abort)--> IDLE (failed, reported)
@@ -79,6 +79,7 @@ class CycleConfig:
     decision_timeout: float = 600.0  # s to wait for an operator decision in HELD
     charge_timeout: float = 3600.0  # s from landed to charged
     ready_timeout: float = 120.0  # s to wait for the autopilot's pre-arm checks to pass
+    climb_timeout: float = 60.0  # s from the takeoff ACK to 80 % of takeoff_altitude (before after_takeoff_mode)
     sites: SiteCheck = field(default_factory=SiteCheck)
 
     def __post_init__(self) -> None:
@@ -87,7 +88,7 @@ class CycleConfig:
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         for name in ("ack_timeout", "retry_delay", "backoff_max", "land_timeout", "decision_timeout",
-                     "charge_timeout", "ready_timeout"):
+                     "charge_timeout", "ready_timeout", "climb_timeout"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
@@ -167,6 +168,7 @@ class RechargeCycle:
         self.level = math.nan  # the autopilot's latest reading, %
         self.target = math.nan
         self.position: v.Position | None = None
+        self.altitude = math.nan  # m above home (GLOBAL_POSITION_INT relative_alt)
         self.home: v.Position | None = None
         self.mission_seq: int | None = None  # MISSION_CURRENT
         self.resume_seq: int | None = None  # the mission item when the cycle began
@@ -237,8 +239,10 @@ class RechargeCycle:
         if charge_state is not None:
             self.failsafe.on_charge_state(charge_state)
 
-    def on_position(self, where: v.Position) -> None:
+    def on_position(self, where: v.Position, altitude: float = math.nan) -> None:
         self.position = where
+        if math.isfinite(altitude):
+            self.altitude = altitude
 
     def on_home(self, home: v.Position) -> None:
         self.home = home
@@ -390,6 +394,9 @@ class RechargeCycle:
             steps.append(_Step(RESUMING, "arm", lambda: (v.ARM, ()), done=self._armed, rounds=c.arm_attempts))
             steps.append(_Step(RESUMING, "takeoff", lambda: (v.TAKEOFF, (c.takeoff_altitude,))))
             if c.after_takeoff_mode:
+                # ArduCopter refuses AUTO while still on the ground ("Auto: Missing Takeoff Cmd"): climb first.
+                steps.append(_Step(RESUMING, "climbed", done=lambda: self.altitude >= 0.8 * c.takeoff_altitude,
+                                   timeout=c.climb_timeout))
                 if c.resume_mission and c.after_takeoff_mode == c.mission_mode:
                     steps.append(_Step(RESUMING, "mission item", lambda: (v.SET_MISSION_CURRENT, (self.resume_seq,)),
                                        done=lambda: self.mission_seq == self.resume_seq,

@@ -113,6 +113,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("arm_attempts", 5, "ARM rounds after FAILED / TEMPORARILY_REJECTED, with a doubling backoff from "
           "retry_delay", at_least(1)),
     Param("backoff_max", 30.0, "s, the longest ARM backoff", positive),
+    Param("climb_timeout", 60.0, "s from the takeoff ACK to 80 % of takeoff_altitude, before after_takeoff_mode",
+          positive),
     Param("ack_timeout", 1.5, "s to wait for a COMMAND_ACK before re-sending", positive),
     Param("max_attempts", 3, "sends of one command in all before the cycle fails", at_least(1)),
     Param("retry_delay", 1.0, "s before re-sending a TEMPORARILY_REJECTED command; the first ARM backoff", positive),
@@ -279,10 +281,14 @@ class MavlinkBridge(Node):
             self.sys_status = (now, mav.from_sys_status(msg))
             self.cycle.on_ready(mv.prearm_ready(msg))
             self._on_reading(now, "SYS_STATUS")
-        elif kind in ("GLOBAL_POSITION_INT", "HOME_POSITION"):
+        elif kind == "GLOBAL_POSITION_INT":
             where = mv.position(msg)
             if where is not None:
-                (self.cycle.on_position if kind == "GLOBAL_POSITION_INT" else self.cycle.on_home)(where)
+                self.cycle.on_position(where, mv.relative_altitude(msg))
+        elif kind == "HOME_POSITION":
+            where = mv.position(msg)
+            if where is not None:
+                self.cycle.on_home(where)
         elif kind == "MISSION_CURRENT":
             seq = mv.mission_seq(msg)
             if seq is not None:
