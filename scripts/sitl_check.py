@@ -253,7 +253,7 @@ def main() -> int:
         log = bridge.log_path.read_text(errors="replace")
         print("\n--- bridge log (cycle events) ---")
         for line in log.splitlines():
-            if any(k in line for k in ("cycle", "accepted", "CHARGED", "landed", "ready", "mission item", "yielded",
+            if any(k in line for k in ("cycle", "accepted", "CHARGED", "landed", "ready", "climbed", "mission item", "yielded",
                                        "refused", "failsafe", "set mode", "effect seen", "FAILED", "again in")):
                 print(line.split("]: ", 1)[-1] if "]: " in line else line)
         print(f"\nsitl_check: {'OK' if ok else 'FAILED'} (logs: {sup.log_dir})")
