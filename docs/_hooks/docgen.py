@@ -182,6 +182,10 @@ NODES: list[tuple[str, str, str, str, str]] = [
      "Besides the subscriptions below, it subscribes at run time to every topic matching `topics` "
      "(and, with `expect_drones`, to the runtime topics of drones 0..N-1)."),
     ("mavlink_bridge", "drone_energy.nodes.mavlink_bridge", "PARAMETERS", "one per drone, in the drone's namespace", ""),
+    ("charger_node", "drone_energy.nodes.charger_node", "PARAMETERS", "one per group of shared pads, in its own namespace",
+     "Besides the endpoints below it offers one std_srvs/SetBool service `pads/pad_<k>/set_in_service` per pad "
+     "k = 0..pads-1 (with the default pads = 2: `pads/pad_0/set_in_service` and `pads/pad_1/set_in_service`); "
+     "the protocol is README \"Shared charging pads\"."),
 ]
 
 
@@ -360,6 +364,24 @@ def nodes_page() -> str:
     ]
     out += [node_markdown(d) for d in node_docs()]
     return "\n".join(out)
+
+
+# ------------------------------------------------------------------------------ snippets
+
+
+def policy_kinds_table() -> str:
+    """The policy specs every `--policy` / `policy` takes, from the registry `policies.POLICY_KINDS`."""
+    from drone_energy.policies import POLICY_KINDS
+
+    rows = ["| spec | policy |", "|---|---|",
+            "| `dp` | the exact (s_t, S_t) table of the model, solved at start-up (about 0.5 s) |",
+            "| `FILE.json` | a table written by `drone-energy solve --out FILE.json` |"]
+    rows += [f"| `{kind.form}` | {_cell(kind.detail.strip('()'))} |" for kind in POLICY_KINDS.values()]
+    return "\n".join(rows) + "\n"
+
+
+#: `<!-- generated: NAME -->` lines in hand-written pages -> function giving the Markdown.
+SNIPPETS = {"policy-kinds": policy_kinds_table}
 
 
 # ----------------------------------------------------------------------------------- API

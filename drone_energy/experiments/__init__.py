@@ -6,4 +6,5 @@ EXPERIMENT_MODULES = [
     "drone_energy.experiments.table2",
     "drone_energy.experiments.scaling",
     "drone_energy.experiments.pads",
+    "drone_energy.experiments.safety_frontier",
 ]
