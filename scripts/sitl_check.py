@@ -234,7 +234,7 @@ def main() -> int:
                       resume="takeoff", takeoff_altitude=15.0, after_takeoff_mode="AUTO", cooldown=30.0)
         bridge = sup.start("mavlink_bridge", bridge_args("/drone_sitl", f"tcp:127.0.0.1:{base}", **params))
         gcs = Gcs(f"tcp:127.0.0.1:{base + 2}", tl)
-        for name, rate in (("MISSION_CURRENT", 1.0), ("GLOBAL_POSITION_INT", 2.0)):
+        for name, rate in (("MISSION_CURRENT", 1.0), ("GLOBAL_POSITION_INT", 2.0), ("BATTERY_STATUS", 1.0)):
             gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(M, f"MAVLINK_MSG_ID_{name}"), 1e6 / rate)
         seen_states: list[str] = []
         last_message = [""]
