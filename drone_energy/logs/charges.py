@@ -9,7 +9,9 @@ small charges and takes noise for charges, so `fit_flights` alternates:
 2. re-detect every flight that has no recorded commands with that model, by
    a forward pass of the filter that predicts each reading with no charge
    and flags a charge just before a reading whose standardized innovation
-   exceeds `z` (a one-sided test: a charge only raises the level), then
+   exceeds `z` (a one-sided test: a charge only raises the level) and that
+   lies at least `MIN_RISE` % points above its prediction (a smooth gauge's
+   tiny predictive SD must not make rounding a charge), then
    restarts from that reading; the log's own events (landings, battery
    resets) stay flagged;
 
@@ -33,6 +35,8 @@ from drone_energy.model import ModelParams
 #: only costs the fit one reading's information, a missed charge biases Dbar and sigma_D (and a
 #: higher threshold, judged with a first fit's inflated sigma_D, misses ever more: measured).
 Z = 2.5
+#: A charge raises the reading at least this much above its prediction (% points).
+MIN_RISE = 2.5
 
 
 def detect(y: np.ndarray, p: ModelParams, z: float = Z) -> list[int]:
@@ -48,7 +52,7 @@ def detect(y: np.ndarray, p: ModelParams, z: float = Z) -> list[int]:
         if not math.isfinite(yt):
             continue
         s = var + r
-        if last_seen >= 0 and (yt - mean) / math.sqrt(s) > z:
+        if last_seen >= 0 and (yt - mean) / math.sqrt(s) > z and yt - mean > MIN_RISE:
             out.append(t - 1)  # anywhere between the last reading and this one: the likelihood is the same
             mean, var = float(yt), r
         else:

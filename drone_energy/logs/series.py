@@ -226,7 +226,8 @@ def _flight(s: BatterySeries, group: list[_Segment], step_seconds: float, min_ju
                 kinds[k] = what
         ends = np.cumsum([len(g.y) for g in group])[:-1] - 1
         for k in ends:
-            kinds[int(k)] = "landing"  # what the log says beats what the levels suggest
+            if kinds.get(int(k), "level jump") == "level jump":
+                kinds[int(k)] = "landing"  # what the log says beats what the levels suggest
         for k in [k for k, what in kinds.items() if what == "landing" and not rise_after(y, k, dbar) > min_jump]:
             del kinds[k]  # landed and took off again without charging
         est = estimate_amounts(y, kinds, dbar)
