@@ -33,7 +33,7 @@ def test_ulog_flight_gives_its_landings_and_the_parameters():
     assert f.steps == truth["levels"].size == 300 and f.summary()["readings"] == 300
     # every battery swap found at the step the table charged (disarmed minute on the ground: no steps)
     assert sorted(f.kinds) == np.flatnonzero(truth["charges"] > 0).tolist()
-    assert set(f.kinds.values()) == {"landing"}
+    assert set(f.kinds.values()) == {"battery swap"}  # each on the ground, between two armed intervals
     fit, found, _ = fit_flights([f])
     assert fit.fixed == ("initial_sd",)  # one flight: one start level, its spread is not identified
     for k, v in WANT.items():
