@@ -263,3 +263,21 @@ def test_a_standard_deviation_at_zero_leaves_the_others_their_standard_errors():
     assert f.at_bound == ("sd_consumption",) and math.isnan(f.stderr["sd_consumption"])
     assert abs(f.estimates["mean_consumption"] - 1.2) < 4 * f.stderr["mean_consumption"] < 0.05
     assert abs(f.estimates["sd_observation"] - 0.5) < 4 * f.stderr["sd_observation"]
+
+
+def test_sparse_commands_count_at_the_step_of_the_reading_they_answer(tmp_path):
+    """A planner that only sends a command when it charges: the step of the last reading before it."""
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    s, t0 = 10**9, 1_700_000_000 * 10**9
+    with Writer(tmp_path / "sparse", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        b = w.add_connection("/uav1/battery_state", "sensor_msgs/msg/BatteryState", typestore=ts)
+        c = w.add_connection("/uav1/recharge_cmd", "std_msgs/msg/Float32", typestore=ts)
+        for k in range(10):
+            level = 0.60 - 0.03 * k + (0.30 if k >= 5 else 0.0)
+            w.write(b, t0 + k * s + 1000, ts.serialize_cdr(_battery(ts, t0 + k * s, level, 16.0),
+                                                           "sensor_msgs/msg/BatteryState"))
+        w.write(c, t0 + 4 * s + 2 * 10**8, ts.serialize_cdr(ts.types["std_msgs/msg/Float32"](data=30.0),
+                                                            "std_msgs/msg/Float32"))
+    (f,) = logs.load([tmp_path / "sparse"], logs.ReadOptions(step_seconds=1.0))
+    assert f.commanded and f.steps == 10 and f.kinds == {4: "command"}
+    assert f.charges().tolist() == [0.0] * 4 + [30.0] + [0.0] * 5

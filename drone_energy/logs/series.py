@@ -16,7 +16,7 @@ decision-step grid (`step_seconds`):
   their recorded amounts. A planner that sends one command per step, as the
   belief_node does (0 for "fly on", also for steps without a reading), is
   matched by order: the k-th command is step k (and commands beyond the last
-  reading are steps without one). Otherwise a command counts at the step of
+  reading, at most a tenth more, are steps without one). Otherwise a command counts at the step of
   the last reading received before it (a planner that answers readings). Without
   commands, a charge is detected: a rise of the level by more than
   `min_jump` % points between consecutive readings, the end of a flying
@@ -121,7 +121,7 @@ def _segments(s: BatterySeries, period_ns: int, max_gap: int) -> list[_Segment]:
     out: list[_Segment] = []
     for lo, hi in intervals:
         seg: _Segment | None = None
-        clock = StepClock(period_ns, None, max_gap)
+        clock: StepClock | None = None
         for i in order:
             t = int(s.arrival[i])
             if not lo <= t < hi:
@@ -129,6 +129,7 @@ def _segments(s: BatterySeries, period_ns: int, max_gap: int) -> list[_Segment]:
             if seg is None:
                 seg = _Segment(int(s.stamps[i]), [], [], new_flight=not out)
                 clock = StepClock(period_ns, seg.start, max_gap)
+            assert clock is not None
             step, why = clock.step_of(int(s.stamps[i]), len(seg.y))
             if why == "out_of_range":  # the node would reject it; a log goes on in a new flight
                 out.append(seg)
@@ -199,8 +200,9 @@ def _flight(s: BatterySeries, group: list[_Segment], step_seconds: float, min_ju
     kinds: dict[int, str] = {}
     dbar = typical_consumption(y, min_jump)
 
-    if s.commands is not None and len(group) == 1 and len(s.commands) >= n:
-        # one command per step: by order (the belief_node decides missed steps too)
+    if s.commands is not None and len(group) == 1 and n <= len(s.commands) <= n + max(5, n // 10):
+        # one command per step: by order (the belief_node decides missed steps too, also after
+        # the last reading); a planner that answers every reading of a faster gauge is matched by time
         extra = len(s.commands) - n
         y = np.append(y, np.full(extra, math.nan))
         est, known, n = np.zeros(n + extra), np.zeros(n + extra, dtype=bool), n + extra
