@@ -75,6 +75,10 @@ class Driver:
     def got(self) -> list[dict]:
         return [parse_belief(m) for m in self.beliefs]
 
+    def during(self) -> list[dict]:
+        """The decisions of the steps the driver sent readings for (after the last one the watchdog goes on)."""
+        return [b for b in self.got() if b["step"] < self.k]
+
     def status(self, cond=lambda level, message, values: True, what="a matching /diagnostics status"):
         def find():
             for m in reversed(self.diags):
@@ -87,8 +91,10 @@ class Driver:
         return self.probe.wait(find, 10, what)
 
     def stop(self, procs) -> str:
-        assert procs.stop(self.node, signal.SIGINT) == 0
-        return self.node.stdout.read()
+        code = procs.stop(self.node, signal.SIGINT)
+        out = self.node.stdout.read()
+        assert code == 0, out
+        return out
 
 
 def consecutive(beliefs: list[dict]) -> bool:
@@ -99,10 +105,11 @@ def consecutive(beliefs: list[dict]) -> bool:
 def test_a_constant_stamp_offset_is_absorbed(probe, procs, skew):
     d = Driver(probe, procs, "/skew")
     d.run(30, stamp=lambda k, now: now + int(skew * SEC))
-    got = d.got()
-    assert consecutive(got) and len(got) >= 28
+    got = d.during()
+    assert consecutive(d.got()) and len(got) >= 28
     assert sum(b["accepted"] for b in got) >= len(got) - 2 and not any(b["failsafe"] for b in got)
-    level, _, values = d.status(lambda lv, m, v: int(v["step"]) >= 28)
+    # The status right after an accepted reading (later ones see the watchdog's predict-only steps).
+    level, _, values = d.status(lambda lv, m, v: int(v["step"]) >= 28 and v.get("missed_in_a_row") == "0")
     assert level == DiagnosticStatus.OK and abs(float(values["stamp_offset"]) + skew) < 0.5
     d.stop(procs)
 
@@ -112,7 +119,7 @@ def test_isolated_future_and_past_stamps_are_rejected_and_named_without_a_jump(p
     glitch = {5: 60 * SEC, 12: -60 * SEC}
     d.run(20, stamp=lambda k, now: now + glitch.get(k, 0))
     got = d.got()
-    assert consecutive(got) and max(b["step"] for b in got) < 25  # no jump to step 60
+    assert consecutive(got) and max(b["step"] for b in got) < 45  # no jump to step 60 (the watchdog goes on after)
     _, _, values = d.status(lambda lv, m, v: int(v["step"]) >= 19)
     assert (values["rejected_future_stamp"], values["rejected_past_stamp"], values["resyncs"]) == ("1", "1", "0")
     log = d.stop(procs)
@@ -124,8 +131,8 @@ def test_a_stamp_clock_jump_re_syncs_after_readings_in_a_row_and_diagnostics_say
     d.run(10)
     d.run(15, stamp=lambda k, now: now + 60 * SEC)  # the autopilot's clock jumped 60 s ahead
     got = d.got()
-    assert consecutive(got) and max(b["step"] for b in got) < 30
-    assert all(b["accepted"] for b in got[-8:])  # in step again
+    assert consecutive(got) and max(b["step"] for b in got) < 50  # not 600 steps ahead
+    assert all(b["accepted"] for b in d.during()[-8:])  # in step again
     d.status(lambda lv, m, v: lv == DiagnosticStatus.WARN and "readings not used: future_stamp" in m,
              what="a WARN naming future_stamp while the readings were refused")
     _, _, values = d.status(lambda lv, m, v: int(v["step"]) >= 24)
@@ -156,7 +163,7 @@ def test_present_false_is_rejected_and_an_unhealthy_battery_forces_the_failsafe(
     assert len(k) >= 4
     dead = [b for b in got if b["failsafe"] and b["missed_in_a_row"] < 5]  # failsafe long before silence_steps
     assert dead and all(b["charge"] == 100.0 - b["mean"] for b in dead)
-    assert got[-1]["accepted"] and not got[-1]["failsafe"]
+    assert d.during()[-1]["accepted"] and not d.during()[-1]["failsafe"]
     _, _, values = d.status(lambda lv, m, v: int(v["step"]) >= 10)
     # Two of each sent; a loaded machine may put two into one step (the second is then `extra`).
     assert values["rejected_not_present"] in ("1", "2") and values["rejected_unhealthy"] in ("1", "2")
@@ -243,8 +250,14 @@ def test_each_step_publishes_its_risk_and_warns_above_max_risk(probe, procs):
     for b in d.got():
         assert (b["risk_critical"], b["risk_failure"]) == step_risk_one(params, b["mean"], b["variance"], b["charge"])
     assert d.got()[-1]["risk_critical"] > 0.01
-    d.status(lambda lv, m, v: lv == DiagnosticStatus.WARN and "above max_risk" in m and "risk_critical" in v,
-             what="a risk WARN")
+    k = iter(range(5, 10**6))
+
+    def warned() -> bool:  # more low readings while waiting: a status long after the last says "no reading"
+        d.send(d.t0 + next(k) * int(PERIOD * SEC), 0.25)
+        return any(m.status[0].level == DiagnosticStatus.WARN and "above max_risk" in m.status[0].message
+                   for m in d.diags)
+
+    probe.wait(warned, 20, "a risk WARN in /diagnostics")
     assert "above max_risk 0.01" in d.stop(procs)
 
 

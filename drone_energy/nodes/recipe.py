@@ -47,6 +47,7 @@ What the recipe guarantees:
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import sys
@@ -298,7 +299,8 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
     finally:
         code = _each(nodes, "finish") or code
         if executor is not None:
-            executor.shutdown()
+            with contextlib.suppress(Exception):  # best effort: a signal may have invalidated the context already
+                executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
