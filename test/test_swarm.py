@@ -43,6 +43,9 @@ def test_mission_matches_offline_and_is_recorded(tmp_path):
     assert all(r["cost"] == r["offline_cost"] and r["replay_match"] and r["stragglers"] == 0 for r in s["per_drone"])
     assert s["baseline"]["total_cost"] > s["total_cost"]  # the failsafe pays more on the same draws
     assert s["teardown_sigkilled"] == []
+    # every child, the monitor among them, ended cleanly
+    assert {c["name"]: c["returncode"] for c in s["processes"]["children"]} == {
+        "belief_0": 0, "belief_1": 0, "belief_2": 0, "recorder": 0, "swarm_monitor": 0, "sim_node": 0}
     assert not any(_pid_alive(p) for p in _children(run))
     reader = bag.BagReader(record)
     assert reader.incomplete == []

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 import socket
+import subprocess
 import sys
 import threading
 from collections.abc import Callable, Mapping
@@ -77,9 +78,12 @@ class MonitorLink:
         with self.lock:
             return step in self.beliefs[i]
 
-    def close(self) -> None:
-        """End the link: the monitor exits at end of file (the supervisor stops it in any case)."""
+    def close(self, timeout: float = 5.0) -> None:
+        """End the link: the monitor exits at end of file; waited for here, so that the supervisor's
+        stop signal does not catch it in its own clean exit (the supervisor stops it if it hangs)."""
         with contextlib.suppress(OSError):
             self.sock.shutdown(socket.SHUT_WR)
-        self.thread.join(timeout=5)
+        self.thread.join(timeout=timeout)
         self.sock.close()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.child.popen.wait(timeout=timeout)
