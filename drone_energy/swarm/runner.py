@@ -74,8 +74,11 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         graph_env = child_env(os.environ, domain, address, super_client=True)
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps}
         if opts.mode == "lockstep":
-            # Stamps start at START_STAMP (long past): the wall-clock watchdog must stay off.
+            # Stamps start at START_STAMP (long past) and only number the steps, at whatever pace the sim
+            # keeps (it waits for a restarted drone, or races ahead): the wall-clock watchdog and the
+            # stamp clock's lead check (a stamp "behind" the node clock after such a wait) stay off.
             common["miss_after"] = 0.0
+            common["max_lead_steps"] = 0.0
         launched = time.monotonic()
         crash = {f.drone: f.step for f in opts.faults if f.target == "drone"}
         belief_children = []
