@@ -132,6 +132,10 @@ def _setting(p: ModelParams, pp: PadParams, n: int, table: TablePolicy, args) ->
     for key in ("a", "b0", "b", "c", "bc"):
         results[key], _ = run_pads(p, pp, policies[key], draws)
     rows = [_row(p, pp, n, key, results[key], results["a"], timing.get(key)) for key in results]
+    for row in rows:
+        if row["policy"] in ("b", "bc"):  # the fixed point against its own first iterate (free pads assumed)
+            pair = compare_pads(results[row["policy"]], results["b0"])
+            row["vs_b0"], row["vs_b0_se"] = round(pair.cost, 3), round(pair.cost_se, 3)
     if n <= args.rollout_drones:
         sub = draws.rows(0, min(args.rollout_swarms, draws.swarms))
         ro = RolloutPolicy(policies["bc"], samples=args.rollout_samples, seed=args.seed, name=LABELS["d"])
@@ -162,6 +166,7 @@ def _row(p: ModelParams, pp: PadParams, n: int, key: str, res: PadResult, blind:
         "failures": round(s["failures"], 4), "utilization": round(s["utilization"], 3),
         "mean_wait": round(s["mean_wait"], 3), "max_wait": s["max_wait"], "charges": round(s["charges"], 2),
         "seconds": "" if seconds is None else round(seconds, 1),
+        "vs_b0": "", "vs_b0_se": "",
         "b_minus_d": "", "b_minus_d_se": "", "bc_minus_d": "", "bc_minus_d_se": "", "changed_decisions": "",
     }
 
@@ -186,13 +191,15 @@ def _plot(path: Path, rows: list[dict]) -> None:
             axes[1, col].plot(n, [r["critical"] for r in sel], style, ms=7 if key == "d" else 5, label=LABELS[key])
         pads = rows[0]["pads"]
         axes[0, col].set_title(f"C = {pads} pads, r = {rate:g} %/step", fontsize=10)
-        axes[0, col].set_yscale("log")
+        costs = [r["cost"] for r in rows if r["rate"] == rate]
+        if max(costs) > 3 * min(costs):
+            axes[0, col].set_yscale("log")
         axes[0, col].set_ylabel("discounted cost per drone")
         axes[1, col].set_ylabel("critical events per drone (airborne)")
         for ax in axes[:, col]:
             ax.set_xlabel("drones N")
             ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
+    axes[1, 0].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -266,17 +273,23 @@ def _findings(rows: list[dict], fixed_points: list[dict]) -> str:
             + f"; the largest gain {g['vs_a']:+} ({g['vs_a_se']}) per drone at N = {best_gain[0]}, r = {best_gain[1]:g} "
             f"(load {g['load']}), where (a) costs {by[(*best_gain, 'a')]['cost']} and has "
             f"{by[(*best_gain, 'a')]['critical']} critical events per drone against {g['critical']}.")
-        b0 = [by[(*s, "b0")]["vs_a"] for s in settings]
-        bb = [by[(*s, "b")]["vs_a"] for s in settings]
-        share = [x / y for x, y in zip(b0, bb, strict=True) if y < -1e-9]
-        if share:
-            crit = [by[(*s, "b0")]["critical"] - by[(*s, "b")]["critical"] for s in settings]
-            out.append(
-                f"* **How much of that is the queue**: the pad-aware table that assumes free pads (b0) already gets "
-                f"{min(share):.0%} to {max(share):.0%} of (b)'s cost gain (median {sorted(share)[len(share) // 2]:.0%}): "
-                "most of it is knowing that a charge takes ceil(a/r) steps (and buying whole pad steps). The wait "
-                f"law shows in the risk: (b0) has {min(crit):+.2f} to {max(crit):+.2f} more critical events per drone "
-                "than (b), which asks earlier where the queue is long.")
+        queued = [s for s in settings if by[(*s, "a")]["mean_wait"] > 0]
+        better = [s for s in queued if by[(*s, "b")]["vs_b0"] < -2 * by[(*s, "b")]["vs_b0_se"]]
+        poorer = [s for s in queued if by[(*s, "b")]["vs_b0"] > 2 * by[(*s, "b")]["vs_b0_se"]]
+        b0_gain = [by[(*s, "b0")]["vs_a"] for s in settings]
+        crit = [by[(*s, "b0")]["critical"] - by[(*s, "b")]["critical"] for s in queued]
+        poorer_text = ", ".join(f"N={n}, r={r:g}: {by[(n, r, 'b')]['vs_b0']:+}" for n, r in poorer)
+        out.append(
+            "* **Knowing that charging takes time vs knowing the queue**: the pad-aware table that assumes free "
+            f"pads (b0) alone changes (a)'s cost by {min(b0_gain):+} to {max(b0_gain):+} per drone (it charges whole "
+            f"pad steps and, with slow pads, more often). Where drones queue ({len(queued)} settings), the mean-field "
+            f"fixed point (b) beats (b0) by more than 2 paired SEs in {len(better)} "
+            f"({', '.join(f'N={n}, r={r:g}' for n, r in better) or 'none'}) and is *worse* in {len(poorer)} "
+            f"({poorer_text or 'none'})"
+            + (f"; its risk is lower throughout: (b0) has {min(crit):+.2f} to {max(crit):+.2f} more critical events "
+               "per drone than (b), which asks earlier where the queue is long" if crit else "")
+            + ". A mean-field equilibrium is each drone's best answer to the others, not the swarm's best: "
+            "drones that expect a wait ask earlier and more often, which lengthens the wait they expect.")
         c = [by[(*s, "c")] for s in settings]
         out.append(
             f"* **Priority pads (c)** change the queue-blind cost by {min(r['vs_a'] for r in c):+} to "

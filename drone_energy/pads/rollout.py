@@ -31,7 +31,7 @@ class RolloutPolicy:
     samples: int = 16
     seed: int = 0
     name: str = "rollout"
-    margin: float = 1.0  # SEs by which a variant must beat the base's requests
+    margin: float = 2.0  # SEs by which a variant must beat the base's requests
     decisions_changed: int = field(default=0, init=False)  # variants chosen over the base's own requests
 
     @property
