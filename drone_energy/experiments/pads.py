@@ -286,8 +286,9 @@ def _findings(rows: list[dict], fixed_points: list[dict]) -> str:
             f"fixed point (b) beats (b0) by more than 2 paired SEs in {len(better)} "
             f"({', '.join(f'N={n}, r={r:g}' for n, r in better) or 'none'}) and is *worse* in {len(poorer)} "
             f"({poorer_text or 'none'})"
-            + (f"; its risk is lower throughout: (b0) has {min(crit):+.2f} to {max(crit):+.2f} more critical events "
-               "per drone than (b), which asks earlier where the queue is long" if crit else "")
+            + (f"; (b) has fewer critical events than (b0) in {sum(c > 0 for c in crit)} of those {len(crit)} "
+               f"settings ((b0) minus (b): {min(crit):+.2f} to {max(crit):+.2f} per drone): it asks earlier where the "
+               "queue is long" if crit else "")
             + ". A mean-field equilibrium is each drone's best answer to the others, not the swarm's best: "
             "drones that expect a wait ask earlier and more often, which lengthens the wait they expect.")
         c = [by[(*s, "c")] for s in settings]
