@@ -74,3 +74,23 @@ def test_training_improves_on_the_untrained_actor():
     failsafe = evaluate(P, FailsafePolicy(30.0), draws=draws).mean
     # measured: about 92 after, 148 before and for the failsafe (the optimum is about 88)
     assert after < before - 30 and after < failsafe - 30, (after, failsafe, before)
+
+
+def test_primal_dual_training_prices_risk_and_keeps_a_checkpoint_within_the_budget():
+    """Under --risk-budget the multiplier follows the online actor's measured count, multiplicatively."""
+    import math
+
+    preset = preset_with("fast", **{**TINY, "episodes": 160}, risk_budget=0.5)
+    r = train(P, "mean_time", preset, seed=3, progress=False)
+    price = preset.dual_init
+    for row in r.log_rows:  # lambda <- lambda exp(dual_lr clip(log((count + 1/n) / budget), -1, 1))
+        ratio = (row["online_critical_per_mission"] + 1 / preset.eval_episodes) / 0.5
+        price *= math.exp(preset.dual_lr * min(1.0, max(-1.0, math.log(ratio))))
+        assert row["risk_price"] == round(price, 4)
+    counts = [row["critical_per_mission"] for row in r.log_rows]
+    if any(c <= 0.5 for c in counts):  # a checkpoint within the budget beats every one above it
+        assert r.best.risk()["critical_per_mission"] <= 0.5
+    else:
+        assert r.best.risk()["critical_per_mission"] == min(counts)
+    plain = train(P, "mean_time", preset_with("fast", **TINY), seed=3, progress=False)
+    assert plain.log_rows[0]["risk_price"] == 0

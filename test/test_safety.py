@@ -281,3 +281,19 @@ def test_shipped_onboard_table_is_the_constrained_optimum_of_the_defaults():
     fresh = solve_exact(p, max_risk=0.001)
     np.testing.assert_allclose(shipped.s, fresh.s, atol=1e-9)
     np.testing.assert_allclose(shipped.S, fresh.S, atol=1e-9)
+
+
+def test_shipped_safe_actor_meets_its_budget_near_the_budget_dp():
+    """config/policies/ddpg-safe-mean_time (primal-dual DDPG, budget 0.1) on 20,000 paired missions."""
+    from drone_energy.evaluate import compare, evaluate
+    from drone_energy.policies import policy_from_spec
+
+    p = ModelParams()
+    actor = policy_from_spec("actor:config/policies/ddpg-safe-mean_time", p)
+    d = draw(p, 20_000, seed=77)
+    a = evaluate(p, actor, draws=d)
+    dp = evaluate(p, policy_from_spec("budget:0.1", p), draws=d)
+    r = a.risk()
+    assert r["critical_per_mission"] <= 0.1 + 3 * r["critical_per_mission_se"]
+    gap = compare(a, dp)
+    assert 0 < gap.diff_mean < 0.02 * dp.mean  # measured: +0.91 (1%) at 0.086 events against the DP's 0.099

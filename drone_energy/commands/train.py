@@ -22,6 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, help="training episodes (default: the preset's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--time-budget", type=float, metavar="S", help="stop after S seconds of training")
+    p.add_argument("--risk-budget", type=float, metavar="K",
+                   help="primal-dual training under E[critical events per mission] <= K (README \"Safety\")")
     p.add_argument("--threads", type=int, help="torch threads (default: the preset's, 1)")
     p.add_argument("--out", metavar="DIR", help="artifact directory (default runs/OBS-PRESET)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -43,7 +45,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--episodes must be >= 1 (got {args.episodes})")
     if args.threads is not None and args.threads < 1:
         raise ConfigError(f"--threads must be >= 1 (got {args.threads})")
-    preset = preset_with(args.preset, episodes=args.episodes, threads=args.threads)
+    if args.risk_budget is not None and not args.risk_budget >= 0:
+        raise ConfigError(f"--risk-budget must be >= 0 (got {args.risk_budget})")
+    preset = preset_with(args.preset, episodes=args.episodes, threads=args.threads, risk_budget=args.risk_budget)
     out = Path(args.out or f"runs/{args.obs}-{args.preset}")
     seed_episodes, extra = None, {"preset_name": args.preset}
     if args.seed_from_bag:

@@ -37,7 +37,7 @@ PRICES = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 1e4, 3e4, 1e5
 BUDGETS = (1.0, 0.1, 0.01)
 FAILSAFES = (20, 25, 30, 35, 40, 45, 50)
 STATIC = ((25, 40), (30, 60), (28, 85), (40, 80))
-ACTORS = ("config/policies/ddpg-mean", "config/policies/ddpg-mean_time")
+ACTORS = ("config/policies/ddpg-mean", "config/policies/ddpg-mean_time", "config/policies/ddpg-safe-mean_time")
 QUICK = {"eps": (0.2, 0.01, 1e-4), "prices": (1.0, 100.0), "budgets": (0.1,), "failsafes": (20, 50),
          "static": ((30, 60),), "episodes": 1000, "risk_episodes": 5000}
 

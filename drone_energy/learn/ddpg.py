@@ -42,6 +42,7 @@ from drone_energy.learn.buffer import ReplayBuffer, Step, preload, store
 from drone_energy.learn.env import BatchEnv
 from drone_energy.learn.nets import ActorNet, CriticNet
 from drone_energy.model import FULL, ModelParams
+from drone_energy.risk import step_risk
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,17 @@ class Preset:
     """also score the target actor at each evaluation (often steadier than the online one)"""
     threads: int = 1
     """torch intra-op threads"""
+    risk_budget: float | None = None
+    """primal-dual training under E[critical events per mission] <= risk_budget (README "Safety"): each
+    step's cost carries lambda * alpha^-t * P(critical | belief, charge) (`risk.step_risk`; alpha^-t since
+    the count is undiscounted), and at every evaluation a multiplicative dual step
+    lambda <- lambda * exp(dual_lr * clip(log((count + 1/eval_episodes) / budget), -1, 1)) on the online
+    greedy actor's measured count (multiplicative: an untrained actor's huge count must not throw lambda
+    orders of magnitude past where it settles); the best checkpoint is the cheapest one within the budget"""
+    dual_lr: float = 0.3
+    """step of log(lambda) per evaluation, at most (the log-ratio of count to budget is clipped to [-1, 1])"""
+    dual_init: float = 1.0
+    """lambda at the start (> 0: the step is multiplicative)"""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -214,6 +226,7 @@ class TrainState:
     best_net: Network | None = None  # the greedy actor of best_eval
     history: list[EvalPoint] = field(default_factory=list)
     log_rows: list[dict] = field(default_factory=list)
+    risk_price: float = 0.0  # the Lagrange multiplier lambda of the risk budget (primal-dual)
 
 
 @dataclass(frozen=True)
@@ -263,7 +276,7 @@ def setup(params: ModelParams, obs_mode: str, preset: Preset, seed: int, seed_ep
                                   int(draw_seeds.integers(2**62)))
         preload(rb, [warm], preset.n_step, preset.gamma, preset.reward_scale)
     return TrainState(nets, rb, env, noise_rng, draw_seeds, eval_draws_for(params, preset, seed), time.perf_counter(),
-                      seeded)
+                      seeded, risk_price=preset.dual_init if preset.risk_budget is not None else 0.0)
 
 
 # ------------------------------------------------------------------ the steps
@@ -322,7 +335,10 @@ def run_round(state: TrainState, preset: Preset, sched: Schedule) -> None:
     for t in range(env.p.horizon):
         u = explore(state, obs, sched)
         ref = env.belief.mean / FULL
-        next_obs, cost, _ = env.step(u)
+        mean, var = env.belief.mean.copy(), env.belief.var.copy()
+        next_obs, cost, charge = env.step(u)
+        if state.risk_price:
+            cost = cost + state.risk_price * env.p.discount ** (-t) * step_risk(env.p, mean, var, charge)[0]
         done = next_obs is None
         # n-step returns: the transition from step s = t-n+1 is complete now (at the end, all of them)
         past.append((obs, u, -cost / preset.reward_scale, ref))
@@ -340,13 +356,19 @@ def evaluate_checkpoint(state: TrainState, params: ModelParams, obs_mode: str, p
     keep the best network seen; log a row."""
     ev: Evaluation | None = None
     candidates = (state.nets.actor, state.nets.actor_target) if preset.eval_target else (state.nets.actor,)
+    online_count = math.nan
     for candidate in candidates:
         net = candidate.to_numpy()
         e = evaluate(params, ActorPolicy(make_actor(net, obs_mode, preset, params)), draws=state.eval_draws)
-        if ev is None or e.mean < ev.mean:
+        if candidate is state.nets.actor:
+            online_count = e.risk()["critical_per_mission"]
+        if ev is None or _rank(e, preset) < _rank(ev, preset):
             ev = e
-        if state.best_eval is None or e.mean < state.best_eval.mean:
+        if state.best_eval is None or _rank(e, preset) < _rank(state.best_eval, preset):
             state.best_eval, state.best_net = e, net
+    if preset.risk_budget is not None:  # the dual step, on what the policy being trained measures
+        ratio = (online_count + 1.0 / preset.eval_episodes) / max(preset.risk_budget, 1e-12)
+        state.risk_price *= math.exp(preset.dual_lr * min(1.0, max(-1.0, math.log(ratio))))
     wall = time.perf_counter() - state.start
     point = EvalPoint(state.episodes_done, wall, ev.mean, ev.stderr, state.best_eval.mean, state.best_net)
     state.history.append(point)
@@ -354,8 +376,18 @@ def evaluate_checkpoint(state: TrainState, params: ModelParams, obs_mode: str, p
         "episodes": state.episodes_done, "env_steps": state.episodes_done * params.horizon, "updates": state.updates,
         "wall_seconds": round(wall, 3), "eval_cost": round(ev.mean, 4), "eval_se": round(ev.stderr, 4),
         "best_cost": round(state.best_eval.mean, 4), "critic_loss": state.critic_loss, "actor_loss": state.actor_loss,
-        "noise": round(sched.noise_sd * 100, 3), "eps": round(sched.eps, 4)})
+        "noise": round(sched.noise_sd * 100, 3), "eps": round(sched.eps, 4),
+        "critical_per_mission": round(ev.risk()["critical_per_mission"], 5),
+        "online_critical_per_mission": round(online_count, 5), "risk_price": round(state.risk_price, 4)})
     return point
+
+
+def _rank(e: Evaluation, preset: Preset) -> tuple:
+    """Order of checkpoints: the cost; under a risk budget, those within it first (by cost), then by risk."""
+    if preset.risk_budget is None:
+        return (e.mean,)
+    count = e.risk()["critical_per_mission"]
+    return (0, e.mean) if count <= preset.risk_budget else (1, count)
 
 
 # ------------------------------------------------------------------ the loop
