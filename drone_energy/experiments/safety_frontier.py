@@ -12,7 +12,7 @@ Every policy is evaluated on the same Monte-Carlo draws (cost with SE and the
 evaluator's risk figures); tables and static rules also get their exact count
 (`safety.propagate`), which the frontier uses: Monte Carlo cannot resolve 1e-4
 events per mission. A point with no critical event in N missions is drawn at
-1/N with a down-arrow (its 95% upper bound is 3/N).
+1/N with a left arrow (its 95% upper bound is 3/N), as is an exact count below 1e-7.
 """
 
 from __future__ import annotations
@@ -245,6 +245,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+AXIS_FLOOR = 1e-7  # the plot's left end; an exact count below it is drawn there, with an arrow
 STYLE = {"max-risk": ("b", "o-"), "lambda": ("g", "s-"), "budget": ("g", "D"), "baseline": ("k", "*"),
          "failsafe": ("r", "^"), "static": ("m", "x"), "ddpg": ("c", "P")}
 
@@ -255,13 +256,21 @@ def _plot(points: list[Point], episodes: int, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    floor = 1.0 / episodes
+    def where(p: Point) -> tuple[float, bool]:
+        """x of a point and whether it is a bound drawn with an arrow: an exact count below the axis
+        (1e-7), or a Monte Carlo that saw no event (drawn at 1/missions)."""
+        if p.exact_critical is not None:
+            return max(p.critical, AXIS_FLOOR), p.critical < AXIS_FLOOR
+        if p.risk_missions[0] == 0:
+            return 1.0 / p.risk_missions[1], True
+        return p.critical, False
+
     fig, ax = plt.subplots(figsize=(9, 5.5))
     for family, (color, style) in STYLE.items():
         fam = [p for p in points if p.family == family]
         if not fam:
             continue
-        xs = [max(p.critical, floor) for p in fam]
+        xs = [where(p)[0] for p in fam]
         ys = [p.ev.mean for p in fam]
         if style.endswith("-"):
             order = sorted(range(len(fam)), key=lambda i: xs[i])
@@ -269,7 +278,7 @@ def _plot(points: list[Point], episodes: int, path: Path) -> None:
         else:
             ax.plot(xs, ys, style, color=color, ms=8, ls="none", label=family)
         for p, x, y in zip(fam, xs, ys, strict=True):
-            if p.critical < floor:
+            if where(p)[1]:
                 ax.annotate("", xy=(x * 0.6, y), xytext=(x, y), arrowprops={"arrowstyle": "->", "color": color})
             if family in ("failsafe", "static", "ddpg", "baseline"):
                 ax.annotate(p.label, (x, y), fontsize=6, xytext=(3, 3), textcoords="offset points")
