@@ -50,6 +50,8 @@ FIELDS = (
 )
 _LOG = (False, True, True, False, True)  # optimized on the log scale
 _TINY = 1e-6
+#: A fitted standard deviation below this (% points) counts as at its bound 0.
+_BOUND = 1e-3
 
 
 class FitError(DroneEnergyError):
@@ -67,6 +69,8 @@ class Fit:
     steps: int
     converged: bool
     message: str
+    fixed: tuple[str, ...] = ()  # fields kept at their configured values (not identified by the data)
+    at_bound: tuple[str, ...] = ()  # standard deviations fitted at 0 (no SE; the others' SEs hold them there)
 
     def interval(self, key: str, z: float = 1.96) -> tuple[float, float]:
         """The Wald interval estimate +/- z SE (a standard deviation's kept >= 0)."""
@@ -84,6 +88,8 @@ class Fit:
             "readings": self.readings,
             "steps": self.steps,
             "converged": self.converged,
+            "fixed": list(self.fixed),
+            "at_bound": list(self.at_bound),
         }
 
 
@@ -188,33 +194,76 @@ def _hessian(f, x: np.ndarray) -> np.ndarray:
     return hess
 
 
-def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = None) -> Fit:
-    """MLE of (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) from (drones, steps) arrays."""
+#: Fewer missions than this: sigma_x0 (the spread of the start level between missions) is not
+#: identified and keeps its configured value (one flight has one start level).
+MIN_MISSIONS_X0 = 5
+
+
+def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = None,
+        fixed: tuple[str, ...] | None = None) -> Fit:
+    """MLE of (Dbar, sigma_D, sigma_eta, xbar0, sigma_x0) from (drones, steps) arrays.
+
+    `fixed`: fields kept at their `base` values (SE NaN); default: sigma_x0 when there are
+    fewer than MIN_MISSIONS_X0 missions, else none.
+    """
     y, a = _check(readings, actions)
     if y.shape[1] < 3 or np.isfinite(y).sum() < 10:
         raise FitError(f"too little data to fit: {int(np.isfinite(y).sum())} readings over {y.shape[1]} steps")
     base = base or ModelParams()
+    names = [f for f, _ in FIELDS]
+    if fixed is None:
+        fixed = ("initial_sd",) if y.shape[0] < MIN_MISSIONS_X0 else ()
+    unknown = set(fixed) - set(names)
+    if unknown:
+        raise FitError(f"cannot fix {', '.join(sorted(unknown))}: the fitted fields are {', '.join(names)}")
+    free = np.array([n not in fixed for n in names])
+    start = _start(y, a)
+    start[~free] = [getattr(base, n) for n, f in zip(names, free, strict=True) if not f]
 
-    def nll_natural(v: np.ndarray) -> float:
+    def full(v_free: np.ndarray) -> np.ndarray:
+        v = start.copy()
+        v[free] = v_free
+        return v
+
+    def nll_natural(v_free: np.ndarray) -> float:
+        v = full(v_free)
         if v[1] < 0 or v[2] <= 0 or v[4] < 0 or v[1] + v[4] <= 0:
             return math.inf
         return -log_likelihood(with_values(base, v), y, a)
 
     def nll_free(z: np.ndarray) -> float:
-        return nll_natural(_from_free(z))
+        return nll_natural(_from_free(full_z(z))[free])
 
-    z0 = _to_free(_start(y, a))
-    res = minimize(nll_free, z0, method="L-BFGS-B")
+    z_start = _to_free(start)
+
+    def full_z(z: np.ndarray) -> np.ndarray:
+        out = z_start.copy()
+        out[free] = z
+        return out
+
+    res = minimize(nll_free, z_start[free], method="L-BFGS-B")
     # A second pass from the first optimum tightens the finite-difference gradient's stopping point.
     res = minimize(nll_free, res.x, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 4000})
-    est = _from_free(res.x)
-    hess = _hessian(nll_natural, est)
-    try:
-        cov = np.linalg.inv(hess)
-        se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
-    except np.linalg.LinAlgError:
-        se = np.full(est.size, np.nan)
-    names = [f for f, _ in FIELDS]
+    est = _from_free(full_z(res.x))
+    est[~free] = start[~free]
+    est[3] = min(FULL, max(0.0, est[3]))  # xbar0 is a level: the model clamps it to [0, 100]
+    # A standard deviation at its bound 0 has no Hessian there (a smooth gauge's sigma_eta, a steady
+    # consumption's sigma_D): the others' SEs come from the Hessian with it held at 0.
+    at_bound = free & np.array([lg and v < _BOUND for v, lg in zip(est, _LOG, strict=True)])
+    inner = free & ~at_bound
+
+    def nll_inner(v_inner: np.ndarray) -> float:
+        v = est.copy()
+        v[inner] = v_inner
+        return nll_natural(v[free])
+
+    se = np.full(est.size, np.nan)
+    if inner.any():
+        try:
+            cov = np.linalg.inv(_hessian(nll_inner, est[inner]))
+            se[inner] = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+        except np.linalg.LinAlgError:
+            pass
     return Fit(
         params=with_values(base, est),
         estimates=dict(zip(names, map(float, est), strict=True)),
@@ -225,6 +274,8 @@ def fit(readings: np.ndarray, actions: np.ndarray, base: ModelParams | None = No
         steps=y.shape[1],
         converged=bool(res.success),
         message=str(res.message),
+        fixed=tuple(fixed),
+        at_bound=tuple(n for n, b in zip(names, at_bound, strict=True) if b),
     )
 
 

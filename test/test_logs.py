@@ -16,10 +16,11 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from scipy.stats import multivariate_normal
 
-from drone_energy import fit, gof, logs, mission
+from drone_energy import fit, gof, mission
 from drone_energy.logs.charges import fit_flights
 from drone_energy.policies import policy_from_spec
 from drone_energy.replay import what_if
+from msg_adapters import logs
 
 CLI = [sys.executable, "-m", "drone_energy.cli"]
 OPTS = logs.ReadOptions(step_seconds=10.0)
@@ -222,7 +223,7 @@ def test_no_readings_is_a_one_line_error(tmp_path):
 
 
 def test_offline_readers_import_no_ros(tmp_path):
-    """mission, replay, fit, gof and the log extraction work with every ROS package unimportable."""
+    """mission, replay, fit, gof, the extraction and the bag reader work with every ROS package unimportable."""
     code = (
         "import sys, importlib.abc\n"
         "class Block(importlib.abc.MetaPathFinder):\n"
@@ -232,9 +233,9 @@ def test_offline_readers_import_no_ros(tmp_path):
         "            raise ImportError('blocked: ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
         "from drone_energy import mission, replay, fit, gof, calibration\n"
-        "from drone_energy.logs import charges, series, rosbag\n"
+        "from drone_energy.logs import charges, series\n"
         f"logs = mission.load([{str(DATA / 'rosbags_cmd')!r}])\n"
-        "from drone_energy import logs as L\n"
+        "from msg_adapters import logs as L\n"  # the bag reader too: BatteryState decoded without ROS
         f"print(len(L.load([{str(DATA / 'rosbags_cmd')!r}], L.ReadOptions(step_seconds=10.0))))\n"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -252,3 +253,13 @@ def test_sample_bag_from_readings_matches_its_belief_topics():
         assert f.commanded and f.steps == b.steps
         assert np.array_equal(f.readings(), b.readings(), equal_nan=True)
         assert np.array_equal(f.charges(), np.float32(b.charges()).astype(float))
+
+
+def test_a_standard_deviation_at_zero_leaves_the_others_their_standard_errors():
+    """A steady discharge (no consumption noise): sigma_D is fitted at 0 and the rest keep finite SEs."""
+    rng = np.random.default_rng(11)
+    y = 95.0 + 2.0 * rng.standard_normal((20, 1)) - 1.2 * np.arange(40)[None, :] + 0.5 * rng.standard_normal((20, 40))
+    f = fit.fit(y, np.zeros_like(y))
+    assert f.at_bound == ("sd_consumption",) and math.isnan(f.stderr["sd_consumption"])
+    assert abs(f.estimates["mean_consumption"] - 1.2) < 4 * f.stderr["mean_consumption"] < 0.05
+    assert abs(f.estimates["sd_observation"] - 0.5) < 4 * f.stderr["sd_observation"]
