@@ -24,6 +24,9 @@ and behaves like an ArduCopter seen from a companion computer:
 * optional MAVLink 2 signing: everything sent is signed, unsigned or wrongly
   signed messages are ignored and counted.
 
+About 600 lines: the sockets, the fault injection and the command line of
+one test double; the vehicle's behaviour is its own module.
+
 Messages are built with pymavlink's `*_encode` (keywords) and sent with
 `mav.send`, which numbers and signs them per link. Run it with
 `autopilot_emulator --tcp 5760 --udp 14550` (see --help), or in a test as

@@ -28,6 +28,10 @@ Rules:
   already shows its effect, which counts as its ACK.
 * the target is level + add (screened to at most 100) from the autopilot's own
   reading; with no reading yet, 100.
+
+About 500 lines, on purpose: one state machine whose plan, inputs and moves
+are read together; the parts that stand alone (command screening, failsafe,
+charging sites, reboot detection) are their own modules beside it.
 """
 
 from __future__ import annotations
