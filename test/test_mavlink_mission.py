@@ -6,7 +6,8 @@ with a link drop and garbage on the way.
 
 Every positive recharge_cmd of the belief node either starts exactly one
 cycle (RTL, landed, BATTERY_RESET to reading + charge, takeoff) or arrives
-while one runs and is ignored; the emulator's battery resets are those cycles.
+while one runs (or in the cool-down after it) and is ignored; the emulator's
+battery resets are those cycles.
 """
 
 from __future__ import annotations
@@ -54,7 +55,10 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
                      "-p", f"step_period:={PERIOD}", "-p", "battery_qos:=default"])
         wait_until(lambda: probe.node.count_subscribers(f"{ns}/battery_state") > 0, timeout=20, what="belief_node")
         procs.start(bridge_args(ns, f"tcp:127.0.0.1:{port}", step_period=PERIOD, resume="takeoff",
-                                takeoff_altitude=5.0, land_timeout=10.0))
+                                takeoff_altitude=5.0, land_timeout=10.0,
+                                # a decision taken on a reading from before a cycle's charge can arrive just
+                                # after the cycle: the cool-down (6 steps) keeps it from starting a second one
+                                cooldown=3.0))
         # Faults mid-mission: the link drops (the TCP client is cut) and, later, garbage arrives.
         wait_until(lambda: len(beliefs) >= 12, timeout=STEPS * PERIOD * 3 + 20, what="step 12")
         emu.drop_link(1.2)
