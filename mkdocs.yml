@@ -85,6 +85,7 @@ nav:
       - Paper comparison: results/paper_comparison.md
       - Table 2: results/table2.md
       - Safety frontier: results/safety_frontier.md
+      - Shared charging pads: results/pads.md
       - Scaling: results/scaling.md
       - DDPG benchmarks: results/ddpg_benchmarks.md
   - Design notes: design.md
