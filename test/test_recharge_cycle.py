@@ -388,3 +388,14 @@ def test_config_validation():
     with pytest.raises(ValueError, match="min_charge"):
         CycleConfig(min_charge=0)
     assert CycleConfig().charge_method == "external"  # the safe default for a real vehicle
+
+
+def test_boot_watch_sees_a_reboot_early_in_a_boot_but_not_an_out_of_order_sample():
+    early = v.BootWatch(slack_ms=1000.0)
+    early.on_boot_ms(1500.0, 10.0)
+    # back by less than the slack, but below the 0.6 s of wall time since the last sample
+    assert early.on_boot_ms(400.0, 10.6) and early.reboots == 1
+    jitter = v.BootWatch(slack_ms=1000.0)
+    jitter.on_boot_ms(500.0, 10.0)
+    assert not jitter.on_boot_ms(480.0, 10.02) and jitter.reboots == 0  # one boot, out of order
+    assert not jitter.on_boot_ms(520.0, 10.04)

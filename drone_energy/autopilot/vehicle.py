@@ -85,7 +85,11 @@ class BootWatch:
         """A time_boot_ms sample; True if it shows a new boot."""
         if not math.isfinite(ms) or ms < 0:
             return False
-        rebooted = ms + self.slack_ms < self.last_ms
+        # Back by more than the slack (samples of one boot may arrive a little out of order), or back
+        # at all and below the wall time since the last sample: that boot began after the sample,
+        # which catches a reboot early in a boot, when the clock cannot go back by the slack.
+        elapsed_ms = (now - self.last_sample_at) * 1000.0
+        rebooted = ms < self.last_ms and (ms + self.slack_ms < self.last_ms or ms < elapsed_ms)
         self.last_ms = ms
         self.last_sample_at = now
         if rebooted:
