@@ -27,8 +27,8 @@
     max_catchup_steps: 10
     # from step T (the model horizon) on: policy (the policy goes on; a table uses its last row, as evaluate.simulate does, so long missions equal the offline evaluator), stationary (the infinite-horizon (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a drone) or idle (no more steps until reset_mission)
     after_horizon: policy
-    # WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds this; 0: no warning [changeable at run time]
-    max_risk: 0.0
+    # eps of the per-step chance constraint: with policy dp the table is solved under it (1e-3: the shipped onboard objective; 0.0: the paper's objective), and a step whose P(level < x_safe) exceeds it WARNs [changeable at run time]
+    max_risk: 0.001
     # QoS of the battery_state subscription: sensor_data (best effort) or default (reliable)
     battery_qos: sensor_data
     # history depth of the battery_state subscription

@@ -94,7 +94,8 @@ def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(p
     ] + [(28 + k, 0.40 - 0.035 * k, NAN, "ok") for k in range(12)]
 
     params, options = load_file(None)
-    controller = DroneController(params, policy_from_spec("dp", params, options))
+    # The node's defaults: dp solved under the shipped per-step chance constraint (max_risk 1e-3).
+    controller = DroneController(params, policy_from_spec("dp", params, {**options, "max_risk": 0.001}))
     base = time.time_ns() - 20 * SEC
     taken = 0
     for step, pct, volt, kind in sequence:

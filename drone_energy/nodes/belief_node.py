@@ -78,9 +78,10 @@ PARAMETERS: tuple[Param, ...] = (
           "last row, as evaluate.simulate does, so long missions equal the offline evaluator), stationary (the "
           "infinite-horizon (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a "
           "drone) or idle (no more steps until reset_mission)", one_of("policy", "stationary", "idle")),
-    Param("max_risk", 0.0, "eps: WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds it; with policy "
-          "dp the table is solved under that per-step chance constraint; 0: the policy table's own eps when it records "
-          "one, else no warning. At run time only the warning level changes (set policy to re-solve)",
+    Param("max_risk", 0.001, "eps: WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds it; with policy "
+          "dp the table is solved under that per-step chance constraint (default 1e-3: the shipped onboard objective); "
+          "0: the paper's objective with dp, and for a table the eps it records, else no warning. At run time only "
+          "the warning level changes (set policy to re-solve)",
           either(equal_to(0.0), lambda v: None if 0 < v < 1 else "", message="must be 0 or in (0, 1)"),
           dynamic=True),
     Param("battery_qos", "sensor_data", "QoS of the battery_state subscription: sensor_data (best effort) or default "

@@ -72,7 +72,9 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
         graph_env = child_env(os.environ, domain, address, super_client=True)
-        common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps}
+        # max_risk 0: the nodes warn at the eps their table records (none for the paper's dp), as offline.
+        common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
+                  "max_risk": 0.0}
         if opts.mode == "lockstep":
             # Stamps start at START_STAMP (long past) and only number the steps, at whatever pace the sim
             # keeps (it waits for a restarted drone, or races ahead): the wall-clock watchdog and the
