@@ -235,6 +235,8 @@ def test_after_the_horizon_stationary_or_idle(probe, procs):
                   "qos_depth:=1000")
     for k in range(T + 5):
         idle.send(idle.t0 + k * int(PERIOD * SEC))
+    # belief and /diagnostics are separate topics: the status may arrive before the last decision does
+    probe.wait(lambda: len(idle.beliefs) >= T, 20, "the decisions up to the horizon")
     level, message, values = idle.status(lambda lv, m, v: int(v["after_horizon_readings"]) == 5)
     assert level == DiagnosticStatus.WARN and "mission complete" in message and len(idle.beliefs) == T
     idle.stop(procs)

@@ -39,7 +39,10 @@ What the recipe guarantees:
   starting ROS; otherwise it inits rclpy, builds the node(s) (`make` may return
   one Node or a list, spun on one executor), spins until shutdown or until a
   node sets `done = True`, and exits with `exit_code` (default 0). SIGINT and
-  SIGTERM end the spin and exit 0 (a node's `on_interrupt()` is called). A
+  SIGTERM end the spin and exit 0 (a node's `on_interrupt()` is called): while
+  spinning they only set a flag that the spin loop reads (rclpy's own handlers
+  are off), because a KeyboardInterrupt raised inside rclpy's C++ take came out
+  as a RuntimeError ("Unable to convert call argument") and exit 1. A
   DroneEnergyError or ValueError while building is one line and exit 2; a
   `SystemExit(n)` raised in a callback ends the node with code n. On every
   exit path each node's `finish()` (if it has one) runs before destroy_node.
@@ -50,6 +53,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
+import signal
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -269,28 +273,34 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
         return 0
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     nodes: list = []
     code = 0
     executor = None
+    stop = _StopFlag()
+    previous = {sig: signal.signal(sig, stop.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        rclpy.init(args=argv)  # inside the try: a SIGINT before its handlers are in place is a clean stop too
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         built = make()
         nodes = list(built) if isinstance(built, (list, tuple)) else [built]
         freeze_startup_objects()
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        while rclpy.ok() and not any(getattr(n, "done", False) for n in nodes):
+        stop.building = False
+        while rclpy.ok() and not stop.requested and not any(getattr(n, "done", False) for n in nodes):
             executor.spin_once(timeout_sec=0.1)
+        if stop.requested:
+            raise KeyboardInterrupt
         code = max((int(getattr(n, "exit_code", 0)) for n in nodes), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):
         _each(nodes, "on_interrupt")
     except SystemExit as exc:  # raised by a callback: the node's own verdict
         code = int(exc.code or 0)
     except Exception as exc:
-        if not rclpy.ok():
-            pass  # a signal shut the context down while the node was being built: a clean stop
+        if stop.requested or not rclpy.ok():
+            _each(nodes, "on_interrupt")  # a signal while the node was being built: a clean stop
         elif isinstance(exc, (DroneEnergyError, ValueError)):
             print(f"{prog}: error: {exc}", file=sys.stderr)
             code = 2
@@ -304,4 +314,23 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM: KeyboardInterrupt while the node is being built, else a flag the spin loop reads.
+
+    A second signal never raises: it must not cut short the `finish()` (a bag's footer, say) of the first.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.building = True
+
+    def on_signal(self, signum: int, frame: object) -> None:
+        first = not self.requested
+        self.requested = True
+        if first and self.building:  # a DP solve at start-up, say: stop it now
+            raise KeyboardInterrupt
