@@ -85,3 +85,30 @@ def test_journey_runs(name, tmp_path, ros_domain_id, wait_until):
             proc.wait(timeout=10)
     output = log.read_text()
     assert code == 0, f"{name}: exit {code} (budget {budget} s)\n{output[-6000:]}"
+
+
+def _command_lines(code: str) -> list[str]:
+    """Shell lines with `\\` continuations joined and spaces normalized."""
+    return [" ".join(line.split()) for line in code.replace("\\\n", " ").splitlines() if line.strip()]
+
+
+def test_readme_front_door_commands_are_the_tutorials():
+    """README's journeys show commands that the tutorials have (and, for drone-energy, run)."""
+    readme = (REPO / "README.md").read_text()
+    assert len(readme.splitlines()) < 200, "README is the front door: the rest belongs in docs/"
+    journeys = readme[readme.index("## Three journeys"):]
+    journeys = journeys[:journeys.index("\n## ", 1)]
+    shown = [line for code in re.findall(r"```bash\n(.*?)```", journeys, re.S) for line in _command_lines(code)]
+    assert len(shown) >= 3
+    pages = sorted(TUTORIALS.glob("*.md"))
+    ran = {line for page in pages for _, code in MARKED.findall(page.read_text()) for line in _command_lines(code)}
+    anywhere = {line for page in pages for code in re.findall(r"```bash\n(.*?)```", page.read_text(), re.S)
+                for line in _command_lines(code)}
+    for line in shown:
+        if line.startswith("drone-energy"):
+            assert line in ran, f"README command not run by a tutorial: {line}"
+        else:
+            assert line in anywhere, f"README command not in a tutorial: {line}"
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", readme):
+        if "://" not in target:
+            assert (REPO / target).exists(), f"README links to a missing file: {target}"

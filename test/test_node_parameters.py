@@ -1,4 +1,4 @@
-"""Every node parameter is in its params file with its default, and in the README."""
+"""Every node parameter is in its params file with its default, and in the user guide (docs/guide/)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,6 @@ BRIDGE_PARAMETERS = BRIDGE
 def test_params_file_mirrors_the_declared_parameters(params, file):
     doc = yaml.safe_load((REPO / "config" / file).read_text())
     assert doc["/**"]["ros__parameters"] == {q.name: q.default for q in params}
-    readme = (REPO / "README.md").read_text()
-    section = readme[readme.index("## ROS 2 runtime"):]
+    guide = "".join((REPO / "docs" / "guide" / page).read_text() for page in ("runtime.md", "mavlink.md"))
     for q in params:
-        assert q.description and f"| `{q.name}` |" in section, q.name
+        assert q.description and f"| `{q.name}` |" in guide, q.name
