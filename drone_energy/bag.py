@@ -19,6 +19,9 @@ file cut in the middle of a record, and `recover()` rewrites such files with
 a summary and footer so that other readers (rosbags, `ros2 bag`) accept them.
 
 The writer is single-threaded: callers serialize their calls.
+
+Size (over 450 lines): the writer, the metadata, the finished-file reader and the torn-file
+recovery share the record layout and the file scan; split, each would re-derive them.
 """
 
 from __future__ import annotations

@@ -31,6 +31,9 @@ Messages are built with pymavlink's `*_encode` (keywords) and sent with
 `mav.send`, which numbers and signs them per link. Run it with
 `autopilot_emulator --tcp 5760 --udp 14550` (see --help), or in a test as
 `Emulator(EmulatorConfig(...)).start()`.
+
+Size (over 450 lines): one MAVLink endpoint (transports, stream intervals, command
+handlers with their ACKs); the vehicle's behaviour is already its own module, sim/emulated_copter.py.
 """
 
 from __future__ import annotations

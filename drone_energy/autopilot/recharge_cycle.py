@@ -32,6 +32,9 @@ Rules:
 About 500 lines, on purpose: one state machine whose plan, inputs and moves
 are read together; the parts that stand alone (command screening, failsafe,
 charging sites, reboot detection) are their own modules beside it.
+
+Size (over 450 lines): one state machine, read top to bottom; its pure helpers (screening,
+failsafe, sites, boot watch) are already their own modules beside it.
 """
 
 from __future__ import annotations

@@ -20,6 +20,9 @@ Layout, top to bottom: the `Preset` (one doc under each field), the explicit
 `update`, `run_round`, `evaluate_checkpoint`) and `train`, which only calls them
 in order. The networks are in `learn/nets.py`, the replay buffer in
 `learn/buffer.py`.
+
+Size (just over 450 lines): the algorithm readable top to bottom, as CleanRL's; buffer and
+networks are already learn/buffer.py and learn/nets.py.
 """
 
 from __future__ import annotations
