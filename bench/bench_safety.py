@@ -10,22 +10,14 @@ unconstrained one, a budget search at most 20 solves. Not a test.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
+
+from bench_core import median_time  # bench/ is the script's directory, first on sys.path
 
 from drone_energy.model import ModelParams
 from drone_energy.policies import TablePolicy
 from drone_energy.safety import propagate, solve_budget
 from drone_energy.solver import solve_exact
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
