@@ -116,6 +116,7 @@ class SimNode(Node):
         self.reset_clients = [self.create_client(Trigger, f"{ns}/reset_mission") for ns in self.names]
         self.reset_nodes = p["reset_nodes"]
         self.extra_subscribers = p["extra_subscribers"]
+        self.pending = list(range(self.n))  # drones not matched yet (_not_ready)
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
@@ -136,15 +137,18 @@ class SimNode(Node):
 
     # ------------------------------------------------------------ start-up
 
+    def _ready(self, i: int) -> bool:
+        return (self.battery_pubs[i].get_subscription_count() >= 1 + self.extra_subscribers
+                and self.truth_pubs[i].get_subscription_count() >= self.extra_subscribers
+                and self.belief_subs[i].get_publisher_count() >= 1
+                and (not self.reset_nodes or self.reset_clients[i].service_is_ready()))
+
     def _not_ready(self) -> list[str]:
-        out = []
-        for i, ns in enumerate(self.names):
-            if (self.battery_pubs[i].get_subscription_count() < 1 + self.extra_subscribers
-                    or self.truth_pubs[i].get_subscription_count() < self.extra_subscribers
-                    or self.belief_subs[i].get_publisher_count() < 1
-                    or (self.reset_nodes and not self.reset_clients[i].service_is_ready())):
-                out.append(ns)
-        return out
+        """The drones not matched yet. Only those still pending are checked again (a tick every 20 ms
+        over 1,000 drones' four counts cost more than the mission): a drone once matched stays so
+        during start-up, and one that does not shows as a straggler."""
+        self.pending = [i for i in self.pending if not self._ready(i)]
+        return [self.names[i] for i in self.pending]
 
     def _report_waiting(self) -> None:
         """Every 10 s of start-up: what is still missing (a start-up that hangs says why)."""
@@ -333,7 +337,8 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(SimNode, "sim_node", argv, PARAMETERS, __doc__)
+    # The events executor: one node, but 4 entities per drone in its wait set (recipe.run_node).
+    return run_node(SimNode, "sim_node", argv, PARAMETERS, __doc__, events=True)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,17 @@ known belief instead of step 0: the belief after step STEP-1, i.e. the last
 with the mission's start stamp (`-p mission_start:=...`), which the restarted
 node must be given.
 
+`--lean` leaves out what each hosted node would otherwise add besides its
+drone's own topics and reset_mission service: the parameter services (6 per
+node: `ros2 param` cannot reach a lean node), the type-description service
+and /rosout (its log lines still go to stderr). That is 15 of a node's 22 DDS
+endpoints, which every participant of the swarm must discover; the swarm
+runner uses it for groups (docs/guide/swarm.md "Scaling"). A drone's real
+belief_node keeps all of them.
+
+The nodes spin on rclpy's events executor (`recipe.run_node(events=True)`):
+the default executor's per-wake-up wait-set rebuild costs O(nodes).
+
 `--crash-after STEP` is fault injection for the swarm runner's tests: the
 process SIGKILLs itself right after publishing its decision for STEP, so a
 test knows exactly which decisions left the node before it died.
@@ -28,6 +39,7 @@ import os
 import signal
 import sys
 
+from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from drone_energy.errors import DroneEnergyError
@@ -50,6 +62,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--wait-subscribers", type=int, default=0, metavar="K",
                    help="ignore readings until the belief topic has K matched subscribers (a restarted node waits for "
                         "the sim and the monitor; the sim re-sends the reading)")
+    p.add_argument("--lean", action="store_true", help="no parameter services, type-description service or /rosout "
+                   "per hosted node (fewer DDS endpoints; see the module doc)")
     args = p.parse_args(remove_ros_args(argv)[1:])
     if args.count < 1 or args.first < 0:
         p.error("--first must be >= 0 and --count >= 1")
@@ -100,7 +114,9 @@ def build(args: argparse.Namespace) -> list[BeliefNode]:
         cls = type("WaitingBeliefNode", (WaitingBeliefNode,), {"wait_subscribers": args.wait_subscribers})
     if args.crash_after is not None:
         cls = type("CrashingBeliefNode", (CrashingBeliefNode,), {"crash_after": args.crash_after})
-    nodes = [cls(namespace=f"{args.prefix}{i}") for i in range(args.first, args.first + args.count)]
+    lean = {"start_parameter_services": False, "enable_rosout": False,
+            "parameter_overrides": [Parameter("start_type_description_service", value=False)]} if args.lean else {}
+    nodes = [cls(namespace=f"{args.prefix}{i}", **lean) for i in range(args.first, args.first + args.count)]
     if args.restore is not None:
         restore(nodes[0], *args.restore)
     return nodes
@@ -109,7 +125,7 @@ def build(args: argparse.Namespace) -> list[BeliefNode]:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     args = parse(argv)  # argparse prints --help itself
-    return run_node(lambda: build(args), "belief_group", argv)
+    return run_node(lambda: build(args), "belief_group", argv, events=True)
 
 
 if __name__ == "__main__":

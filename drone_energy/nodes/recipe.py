@@ -46,6 +46,10 @@ What the recipe guarantees:
   DroneEnergyError or ValueError while building is one line and exit 2; a
   `SystemExit(n)` raised in a callback ends the node with code n. On every
   exit path each node's `finish()` (if it has one) runs before destroy_node.
+  `events=True` spins on rclpy's EventsExecutor (C++, woken per event) instead of the
+  SingleThreadedExecutor, which rebuilds its wait set from every entity of every node on each
+  wake-up: 50 belief nodes in one process took 0.60 CPU-s/s while idle on it, 0.03 on the events
+  executor (docs/guide/swarm.md "Scaling"). Processes hosting many nodes or topics use it.
 """
 
 from __future__ import annotations
@@ -265,7 +269,7 @@ def _each(nodes: list, hook: str) -> int:
 
 
 def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = None,
-             table: Sequence[Param] = (), doc: str | None = None) -> int:
+             table: Sequence[Param] = (), doc: str | None = None, events: bool = False) -> int:
     """Init rclpy, build the node(s), spin until shutdown or `done`; the exit code (module doc)."""
     argv = list(sys.argv if argv is None else argv)
     if wants_help(argv):
@@ -285,7 +289,7 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
         built = make()
         nodes = list(built) if isinstance(built, (list, tuple)) else [built]
         freeze_startup_objects()
-        executor = SingleThreadedExecutor()
+        executor = _events_executor() if events else SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
         stop.building = False
@@ -317,6 +321,12 @@ def run_node(make: Callable[[], object], prog: str, argv: list[str] | None = Non
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return code
+
+
+def _events_executor():
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
 
 
 class _StopFlag:

@@ -55,8 +55,9 @@ def start_belief(sup: Supervisor, first: int, count: int, common: dict, env: dic
     if group == 1:
         argv = [sys.executable, "-m", "drone_energy.nodes.belief_node", *args, "-r", f"__ns:={PREFIX}{first}"]
         return sup.start(f"belief_{first}", argv, env=env)
+    # --lean: a group's nodes have only their drone's topics and reset service (belief_group's doc)
     argv = [sys.executable, "-m", "drone_energy.nodes.belief_group", "--first", str(first), "--count", str(count),
-            "--prefix", PREFIX, *args]
+            "--prefix", PREFIX, "--lean", *args]
     return sup.start(f"belief_group_{first}-{first + count - 1}", argv, env=env)
 
 

@@ -14,7 +14,8 @@ array a line, in arrival order:
     ["belief", drone, {field: value}]      every belief message (parsed, msg_adapters.runtime)
     ["truth", drone, {field: value}]       every true_level message
     ["first_reading", monotonic_s]         arrival of the first battery_state (CLOCK_MONOTONIC is system-wide)
-    ["missing", [endpoint, ...]]           the graph's missing endpoints, whenever that list changes
+    ["missing", count, [endpoint, ...]]    how many endpoints the graph still lacks and the first 20, whenever
+                                           the count changes
     ["bad", text]                          a message that did not parse
 
 The runner writes `drop_announcers` lines to the socket; at end of file the monitor exits.
@@ -34,7 +35,8 @@ from functools import partial
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import BatteryState
@@ -56,7 +58,11 @@ class MonitorNode(Node):
         self.send = send
         self.first_reading_sent = False
         self.drop_requested = threading.Event()
-        self.last_missing: list[str] | None = None
+        self.last_missing: int | None = None
+        # (drone, topic) pairs not seen yet; "" is our own belief reader's match. Only these are
+        # checked again: polling every drone x topic every GRAPH_PERIOD was most of this process's
+        # CPU at 500 drones (docs/guide/swarm.md "Scaling").
+        self.pending: list[tuple[int, str]] = [(i, t) for i in range(n) for t in (*want, "")]
         deep = QoSProfile(depth=1000)
         self.announcers = []
         self.belief_subs = []
@@ -92,18 +98,19 @@ class MonitorNode(Node):
             self.first_reading_sent = True
             self.send(["first_reading", time.monotonic()])
 
-    def missing_endpoints(self) -> list[str]:
-        """Drones whose topics lack publishers or subscribers: want[topic] = (min publishers, min subscribers)."""
-        out = []
-        for i in range(self.n):
-            ns = f"{PREFIX}{i}"
-            for topic, (pubs, subs) in self.want.items():
-                if self.count_publishers(f"{ns}/{topic}") < pubs or self.count_subscribers(f"{ns}/{topic}") < subs:
-                    out.append(f"{ns}/{topic}")
+    def _present(self, i: int, topic: str) -> bool:
+        if not topic:
             # The graph lists a publisher before our reader has matched it; a belief sent in between is lost to us.
-            if self.belief_subs[i].get_publisher_count() < 1 and f"{ns}/belief" not in out:
-                out.append(f"{ns}/belief (not matched by the monitor)")
-        return out
+            return self.belief_subs[i].get_publisher_count() >= 1
+        pubs, subs = self.want[topic]
+        name = f"{PREFIX}{i}/{topic}"
+        return self.count_publishers(name) >= pubs and self.count_subscribers(name) >= subs
+
+    def missing_endpoints(self) -> list[str]:
+        """Drones' topics that lack publishers or subscribers (want[topic] = (min publishers, min subscribers)), or
+        whose belief our reader has not matched. An endpoint once there stays there while the graph is awaited."""
+        self.pending = [(i, t) for i, t in self.pending if not self._present(i, t)]
+        return [f"{PREFIX}{i}/{t}" if t else f"{PREFIX}{i}/belief (not matched by the monitor)" for i, t in self.pending]
 
     def _check_graph(self) -> None:
         if self.drop_requested.is_set():  # the graph is complete: stop checking, stop announcing
@@ -113,9 +120,9 @@ class MonitorNode(Node):
             self.announcers = []
             return
         missing = self.missing_endpoints()
-        if missing != self.last_missing:
-            self.last_missing = missing
-            self.send(["missing", missing])
+        if len(missing) != self.last_missing:
+            self.last_missing = len(missing)
+            self.send(["missing", len(missing), missing[:20]])
 
 
 def _read_commands(sock: socket.socket, node: MonitorNode, done: threading.Event) -> None:
@@ -145,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     want = {k: (int(v[0]), int(v[1])) for k, v in json.loads(args.want).items()}
     rclpy.init()
     node = MonitorNode(args.drones, args.announce, want, send)
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()  # 3 subscriptions per drone: no per-wake-up wait-set rebuild (recipe.run_node)
     executor.add_node(node)
     done = threading.Event()
     threading.Thread(target=_read_commands, args=(sock, node, done), daemon=True).start()

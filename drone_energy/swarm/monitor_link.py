@@ -28,7 +28,8 @@ class MonitorLink:
         self.truth: list[dict[int, dict[str, float]]] = [{} for _ in range(n)]
         self.first_reading_at: float | None = None
         self.bad: list[str] = []
-        self.missing: list[str] | None = None  # None: no graph report yet
+        self.missing: list[str] | None = None  # the first of them; None: no graph report yet
+        self.missing_count = -1
         #: Called as on_decision(drone, step) from the reader thread (fault injection acts at once).
         self.on_decision: Callable[[int, int], None] | None = None
         self.sock, theirs = socket.socketpair()
@@ -58,13 +59,16 @@ class MonitorLink:
                 elif kind == "first_reading":
                     self.first_reading_at = float(rest[0])
                 elif kind == "missing":
-                    self.missing = list(rest[0])
+                    self.missing_count, self.missing = int(rest[0]), list(rest[1])
                 elif kind == "bad":
                     self.bad.append(str(rest[0]))
 
-    def missing_endpoints(self) -> list[str]:
-        """The endpoints the monitor last found missing (all of them before its first report)."""
-        return ["(the monitor has not reported the graph yet)"] if self.missing is None else self.missing
+    def missing_endpoints(self) -> tuple[int, list[str]]:
+        """How many endpoints the monitor last found missing, and the first of them (before its first report: one,
+        the report)."""
+        if self.missing is None:
+            return 1, ["(the monitor has not reported the graph yet)"]
+        return self.missing_count, self.missing
 
     def drop_announcers(self) -> None:
         with contextlib.suppress(OSError):

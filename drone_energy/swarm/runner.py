@@ -174,18 +174,18 @@ def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch
 
     def graph_complete() -> bool:
         sup.sample()
-        missing = monitor.missing_endpoints()
-        if missing and time.monotonic() - told[0] > 10:
+        count, missing = monitor.missing_endpoints()
+        if count and time.monotonic() - told[0] > 10:
             told[0] = time.monotonic()
-            say(f"graph: {len(missing)} endpoints missing, e.g. {', '.join(missing[:3])}")
-        return not missing
+            say(f"graph: {count} endpoints missing, e.g. {', '.join(missing[:3])}")
+        return not count
 
     try:
         sup.wait_until(graph_complete, timeout, "the ROS graph (every node's publishers and subscribers)",
                        interval=0.1, watch=watch)
     except TimeoutError as exc:
-        missing = monitor.missing_endpoints()
-        raise TimeoutError(f"{exc}; still missing {len(missing)}: {', '.join(missing[:8])}") from None
+        count, missing = monitor.missing_endpoints()
+        raise TimeoutError(f"{exc}; still missing {count}: {', '.join(missing[:8])}") from None
 
 
 def _sim_result(sim: Child, run_dir: Path, errors: list[str]) -> dict | None:
