@@ -27,6 +27,7 @@ import contextlib
 import ctypes
 import errno
 import fcntl
+import math
 import os
 import re
 import shutil
@@ -216,6 +217,7 @@ class Supervisor:
         self.clean_shm = clean_shm
         self.children: list[Child] = []
         self.shm_seen: set[str] = set()
+        self._sampled_at = -math.inf
         self.last_stop: StopReport | None = None
 
     # ------------------------------------------------------------------ start
@@ -257,8 +259,15 @@ class Supervisor:
 
     # ------------------------------------------------------------------ watch
 
-    def sample(self) -> None:
-        """Note each live child's Fast DDS files and CPU/memory (call now and then, and before stopping)."""
+    def sample(self, every: float = 0.0) -> None:
+        """Note each live child's Fast DDS files and CPU/memory (call now and then, and before stopping).
+
+        `every` > 0: do nothing if the last sample is more recent than that (s). A sample reads each child's
+        /proc smaps_rollup, maps and fds: every 0.05 s over 12 children it was a fifth of a 500-drone run's CPU."""
+        now = time.monotonic()
+        if every > 0 and now - self._sampled_at < every:
+            return
+        self._sampled_at = now
         for c in self.running():
             self.shm_seen |= shm_files_of(c.pid)
             st = proc_stats(c.pid)

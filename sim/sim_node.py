@@ -120,6 +120,8 @@ class SimNode(Node):
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
+        self.resent = 0  # readings re-sent to drones silent for resend_after s
+        self.resent_steps = 0  # steps that needed a re-send
         self.charges = np.full(self.n, np.nan)
         self.messages: list[BatteryState] = []
         self.readings = np.zeros(self.n)
@@ -209,6 +211,11 @@ class SimNode(Node):
                 for i in missing:
                     self.battery_pubs[i].publish(self.messages[i])
                 self.resent_at = now
+                self.resent += len(missing)
+                self.resent_steps += 1
+                self.get_logger().info(f"step {self.plant.t}: {len(missing)} decisions missing after {waited:.2f} s; "
+                                       f"reading re-sent, e.g. to {self.names[missing[0]]}",
+                                       throttle_duration_sec=10.0)
 
     def _start(self) -> None:
         start = self.start_stamp if self.start_stamp >= 0 else time.time()
@@ -315,7 +322,7 @@ class SimNode(Node):
         ]
         self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,
                        "model_hash": self.params.hash(), "mean_discounted_cost": float(p.discounted.mean()),
-                       "per_drone": drones}
+                       "resent_readings": self.resent, "resent_steps": self.resent_steps, "per_drone": drones}
         lines = [f"mission done: {self.n} drones, {p.steps} steps, seed {self.seed}",
                  f"{'drone':<10} {'disc. cost':>12} {'failures':>9} {'critical':>9} {'recharges':>10} {'stragglers':>11}"]
         for d in drones:

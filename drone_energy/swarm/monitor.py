@@ -48,6 +48,8 @@ from msg_adapters.runtime import parse_belief, parse_true_level
 
 #: How often the graph is checked while the runner waits for it (s).
 GRAPH_PERIOD = 0.1
+#: Most seconds a line waits in the buffer before it goes to the runner.
+FLUSH_PERIOD = 0.01
 
 
 class MonitorNode(Node):
@@ -73,8 +75,9 @@ class MonitorNode(Node):
             # transient local: the sim's first true_level reaches us even if we match its writer late
             self.create_subscription(Float64MultiArray, f"{ns}/true_level", partial(self._on_truth, i),
                                      QoSProfile(depth=1000, durability=TRUTH_QOS.durability))
+            # raw: only the arrival matters here, so no BatteryState is built (one per drone and step)
             self.create_subscription(BatteryState, f"{ns}/battery_state", partial(self._on_battery, i),
-                                     qos_profile_sensor_data)
+                                     qos_profile_sensor_data, raw=True)
             if announce:
                 # the sim's own QoS, so the recorder subscribes exactly as it would to the sim
                 self.announcers.append(self.create_publisher(BatteryState, f"{ns}/battery_state", SIM_BATTERY_QOS))
@@ -93,7 +96,7 @@ class MonitorNode(Node):
         except ValueError as exc:
             self.send(["bad", f"drone {i} true_level: {exc}"])
 
-    def _on_battery(self, i: int, msg: BatteryState) -> None:
+    def _on_battery(self, i: int, msg: bytes) -> None:
         if not self.first_reading_sent:
             self.first_reading_sent = True
             self.send(["first_reading", time.monotonic()])
@@ -144,10 +147,19 @@ def main(argv: list[str] | None = None) -> int:
     out = sock.makefile("w")
     lock = threading.Lock()
 
+    flushed = [time.monotonic()]
+
     def send(item: list[Any]) -> None:
         with lock:
             out.write(json.dumps(item) + "\n")
-            out.flush()
+
+    def flush() -> None:
+        # Lines go out at most FLUSH_PERIOD after they are written: one write per message (1,500 a step at
+        # 500 drones) was a tenth of this process's CPU.
+        if time.monotonic() - flushed[0] >= FLUSH_PERIOD:
+            with lock:
+                out.flush()
+            flushed[0] = time.monotonic()
 
     want = {k: (int(v[0]), int(v[1])) for k, v in json.loads(args.want).items()}
     rclpy.init()
@@ -158,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     threading.Thread(target=_read_commands, args=(sock, node, done), daemon=True).start()
     try:
         while not done.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=FLUSH_PERIOD)
+            flush()
     except (KeyboardInterrupt, ExternalShutdownException, BrokenPipeError):
         pass
     finally:

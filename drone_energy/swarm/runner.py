@@ -32,6 +32,10 @@ from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, p
 from drone_energy.swarm.report import SwarmSummary
 from drone_energy.swarm.verify import verify
 
+#: Seconds between CPU/memory samples of the children while the run waits: peaks are of these samples, and the
+#: CPU of a child that exits on its own is its last sample (so up to this much CPU time short).
+SAMPLE_EVERY = 0.5
+
 
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     """Run one mission; always tears down every child process."""
@@ -110,7 +114,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
-            sup.sample()
+            sup.sample(every=SAMPLE_EVERY)
             for f in injector.crashed():
                 if f.restart:
                     s.restarts.append(restart(sup, monitor, f.drone, f.step, common, env, sim))
@@ -173,7 +177,7 @@ def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch
     told = [time.monotonic()]
 
     def graph_complete() -> bool:
-        sup.sample()
+        sup.sample(every=SAMPLE_EVERY)
         count, missing = monitor.missing_endpoints()
         if count and time.monotonic() - told[0] > 10:
             told[0] = time.monotonic()
