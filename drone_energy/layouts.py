@@ -6,7 +6,7 @@ whose label lists the fields, so any tool can parse them by name:
     belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe|risk_critical|risk_failure
     true_level:  step|level|reading|cost
 
-These layouts are a published interface (README "ROS 2 runtime"): append new
+These layouts are a published interface (docs/guide/runtime.md): append new
 fields at the end, never reorder. `msg_adapters.runtime` builds the ROS
 messages from these names; the offline readers (mission, replay) parse decoded
 messages with `unpack`, which needs only the label and the data.

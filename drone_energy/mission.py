@@ -2,7 +2,7 @@
 
 Reads a bag (`drone_energy.bag.BagReader`, messages decoded by mcap_ros2 from
 the stored schemas, no ROS needed) and groups the runtime's topics by drone
-namespace (README "ROS 2 runtime"):
+namespace (docs/guide/runtime.md):
 
 * `<ns>/belief` (Float64MultiArray `step|mean|variance|charge|accepted|reading|...`):
   one per step; a step that goes back (a reset_mission) starts a new mission;

@@ -4,7 +4,7 @@ The belief node, the bag replay and the swarm runner's offline check all use
 this class, so a decision made over ROS and one recomputed offline from the
 same readings are the same floating-point operations.
 
-Rules for imperfect input (documented in the README):
+Rules for imperfect input (documented in docs/guide/runtime.md):
 * a missed or rejected reading is a predict-only step: the belief variance
   grows by sigma_D^2 and the policy sees it (the (s, S) table then uses its
   inflated-variance columns, which charge earlier);

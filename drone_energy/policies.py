@@ -164,7 +164,7 @@ class TablePolicy:
 
 
 def constraint_of(sol: Solution) -> dict | None:
-    """The `constraint` record of a table file, from the solver's info (README "Safety")."""
+    """The `constraint` record of a table file, from the solver's info (docs/guide/safety.md)."""
     info = sol.info
     if "max_risk" in info:
         return {
@@ -247,7 +247,7 @@ def _failsafe(arg: str, params: ModelParams) -> FailsafePolicy:
 
 
 def _risk(arg: str, params: ModelParams) -> TablePolicy:
-    """The exact table under the per-step chance constraint at eps (README "Safety")."""
+    """The exact table under the per-step chance constraint at eps (docs/guide/safety.md)."""
     from drone_energy.risk import check_eps
     from drone_energy.solver import solve_exact
 

@@ -1,6 +1,6 @@
 """Per-step risk of a decision and the chance-constraint floor (issue 11).
 
-Definitions (README, "Safety"): at step t with belief N(m, var) and decision a,
+Definitions (docs/guide/safety.md): at step t with belief N(m, var) and decision a,
 the level after this step's consumption is x + a - D with x ~ N(m, var) and
 D ~ N(Dbar, sigma_D^2) independent, i.e. N(m + a - Dbar, var + sigma_D^2) --
 exactly the belief's time update (`belief.predict`), so the law is taken from

@@ -8,7 +8,7 @@
   Besides the nominal variance schedule it tabulates (s, S) for inflated
   variances sigma_t^2 + j sigma_D^2 (j = 1..miss_levels), by one-step lookahead
   on the nominal continuation value, for predict-only steps.
-  Two safety options (README "Safety"; `risk`): `max_risk=eps` imposes the
+  Two safety options (docs/guide/safety.md; `risk`): `max_risk=eps` imposes the
   per-step chance constraint as a floor y >= z_min,t on the post-decision mean
   inside the backward induction (the constrained optimum: no-charge is allowed
   only at x >= z_min,t, a charge goes to the best y in [max(x, z_min,t), 100]);

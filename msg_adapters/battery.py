@@ -1,6 +1,6 @@
 """sensor_msgs/BatteryState <-> battery percent, with validation.
 
-Rules (README "ROS 2 runtime", "Bad readings"):
+Rules (docs/guide/runtime.md, "Steps, bad readings and the failsafe"):
 * `percentage` is a fraction in [0, 1]. When it is NaN or negative (MAVROS
   sends -0.01 for "unknown") the voltage is used instead, through an
   open-circuit-voltage curve (cells in series, a per-cell table).

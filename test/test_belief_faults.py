@@ -3,7 +3,7 @@
 The test plays the driver: an rclpy publisher sends BatteryState once per step
 period of the wall clock (waiting on the clock, not sleeping a fixed time),
 stamped with its own clock (skewed, jumping, oversampling, ...), and checks the
-node's beliefs, /diagnostics and log against README "ROS 2 runtime".
+node's beliefs, /diagnostics and log against docs/guide/runtime.md.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The layers of README "Layers" hold in the imports: the core imports no ROS, torch or pymavlink, no layer
+"""The layers of docs/design.md "Layers" hold in the imports: the core imports no ROS, torch or pymavlink, no layer
 imports one above it, and no first-party module imports itself back through others.
 
 The import graph is read from the source (every `import`, at module level or inside a function: a lazy

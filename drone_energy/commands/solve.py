@@ -1,7 +1,7 @@
 """`drone-energy solve`: the exact (s_t, S_t) table by dynamic programming.
 
 `--max-risk EPS` solves under the per-step chance constraint, `--risk-budget K`
-under a mission budget of expected critical events (README "Safety").
+under a mission budget of expected critical events (docs/guide/safety.md).
 """
 
 from __future__ import annotations

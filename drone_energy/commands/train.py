@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--time-budget", type=float, metavar="S", help="stop after S seconds of training")
     p.add_argument("--risk-budget", type=float, metavar="K",
-                   help="primal-dual training under E[critical events per mission] <= K (README \"Safety\")")
+                   help="primal-dual training under E[critical events per mission] <= K (docs/guide/safety.md)")
     p.add_argument("--threads", type=int, help="torch threads (default: the preset's, 1)")
     p.add_argument("--out", metavar="DIR", help="artifact directory (default runs/OBS-PRESET)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -230,8 +230,8 @@ def _markdown(args, params: ModelParams, base: PadParams, rows: list[dict], fixe
 Made by `{cmd}` (model hash `{params.hash()}`; C = {base.pads} pads, waiting `{base.wait_mode}`
 (hover factor {base.hover_factor:g}), w = {base.wait_cost:g} per step out of service; test draws seed
 {args.seed}, {args.swarms} swarms per setting; mean-field training draws seed {args.train_seed},
-{args.train_swarms} swarms per iteration, at most {args.iterations} iterations). The model is README
-"Shared charging pads". Cost: discounted swarm cost / N, mean over swarms (SE over swarms);
+{args.train_swarms} swarms per iteration, at most {args.iterations} iterations). The model is
+docs/guide/pads.md. Cost: discounted swarm cost / N, mean over swarms (SE over swarms);
 "vs (a)": the paired difference to the queue-blind table on the same swarms (negative = better).
 Critical events and failures: airborne steps per drone over the {params.horizon}-step mission. Load:
 the share of pad capacity that the swarm's mean consumption needs (above 1 no policy keeps up).

@@ -316,7 +316,7 @@ Made by `{cmd}` (model hash `{params.hash()}`). Every policy runs on the same
 SE. "E critical / mission" is exact for tables and static rules (the law of the
 belief mean pushed forward on the grid, `safety.propagate`) and Monte Carlo for the
 failsafes ({risk_n} other missions) and the DDPG actors, which act on the raw reading or a network. A critical
-event is a step with x + a - D < x_safe (README "Safety").
+event is a step with x + a - D < x_safe (docs/guide/safety.md).
 
 {chr(10).join(lines)}
 

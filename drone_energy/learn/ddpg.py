@@ -111,7 +111,7 @@ class Preset:
     threads: int = 1
     """torch intra-op threads"""
     risk_budget: float | None = None
-    """primal-dual training under E[critical events per mission] <= risk_budget (README "Safety"): each
+    """primal-dual training under E[critical events per mission] <= risk_budget (docs/guide/safety.md): each
     step's cost carries lambda * alpha^-t * P(critical | belief, charge) (`risk.step_risk`; alpha^-t since
     the count is undiscounted), and at every evaluation a multiplicative dual step
     lambda <- lambda * exp(dual_lr * clip(log((count + 1/eval_episodes) / budget), -1, 1)) on the online
@@ -136,7 +136,7 @@ PRESETS = {
     # Tuned for wall-clock on 2 cores: (s, S) output mapping, larger learning rates,
     # more envs in lockstep, bigger batches, critic inputs scaled x10 and also seeing u - xhat/100
     # (see CriticNet), the target actor scored too (steadier), noise decaying over 20,000
-    # episodes (a time budget, not the episode count, ends a run: see README "Time to band").
+    # episodes (a time budget, not the episode count, ends a run: see results/ddpg_benchmarks.md).
     "fast": Preset(
         mapping="threshold",
         actor_hidden=(64, 64),

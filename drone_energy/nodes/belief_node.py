@@ -3,8 +3,7 @@
 A thin shell: BatteryState -> msg_adapters.battery (percent or reject) ->
 drone_energy.step_clock (which step) -> onboard.DroneController (belief +
 policy) -> recharge_cmd, belief (with the step's risk), /diagnostics.
-Topics, parameters, the step clock and what each fault does are in README
-"ROS 2 runtime".
+Topics, parameters, the step clock and what each fault does are in docs/guide/runtime.md.
 """
 
 from __future__ import annotations

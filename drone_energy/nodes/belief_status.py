@@ -2,8 +2,7 @@
 
 `verdict` turns the node's counters into the /diagnostics level and message,
 by priority: the worst thing happening is what the message names, and the
-level is never OK while readings arrive and are not used (README "ROS 2
-runtime", "Diagnostics").
+level is never OK while readings arrive and are not used (docs/guide/runtime.md).
 """
 
 from __future__ import annotations

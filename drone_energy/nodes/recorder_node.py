@@ -38,7 +38,7 @@ DEFAULT_TOPICS = [
     "/diagnostics",
 ]
 
-#: The runtime's per-drone topics (README "ROS 2 runtime") and their types, for `expect_drones`.
+#: The runtime's per-drone topics (docs/guide/runtime.md) and their types, for `expect_drones`.
 RUNTIME_TOPICS = {
     "battery_state": "sensor_msgs/msg/BatteryState",
     "recharge_cmd": "std_msgs/msg/Float32",

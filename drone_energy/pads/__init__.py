@@ -1,6 +1,6 @@
 """Shared charging pads (issue 17): C pads, N drones, charging that takes time.
 
-Specification (README "Shared charging pads" says the same in prose)
+Specification (docs/guide/pads.md says the same in prose)
 --------------------------------------------------------------------
 Per drone: the battery, gauge, filter, h, K and c of SPEC.md sections 1-2,
 unchanged. A swarm of N drones shares C pads (`PadParams`, the `pads:` config

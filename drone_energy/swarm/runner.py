@@ -47,7 +47,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         table = run_dir / "policy_dp.json"
         TablePolicy.from_solution(solve_exact(params, **solver_options), name="dp").save(table)
         node_policy = str(table)
-    elif opts.policy.partition(":")[0] in ("risk", "budget"):  # the safety solves too (README "Safety")
+    elif opts.policy.partition(":")[0] in ("risk", "budget"):  # the safety solves too (docs/guide/safety.md)
         table = run_dir / f"policy_{opts.policy.replace(':', '_')}.json"
         policy_from_spec(opts.policy, params, solver_options).save(table)
         node_policy = str(table)
