@@ -11,6 +11,11 @@ Reading: a finished file through mcap's public seeking reader (`make_reader`,
 its summary and chunk index, CRCs checked); a file a crash left without a
 footer record by record (`StreamReader`, up to the first torn record);
 messages decoded by mcap_ros2's `DecoderFactory` from the stored schema.
+rosbag2's other storage, sqlite3 (`.db3`, the default before Iron and still a
+`ros2 bag record -s sqlite3` choice), is read too, through the standard
+library's sqlite3: its `topics` and `messages` tables, the definitions from its
+`message_definitions` table (schema 4, Iron and later) or, in older bags that
+lack it, from the installed `.msg` files. Only MCAP is written.
 
 Durability: messages go into chunks; `flush()` closes the open chunk, writes
 it and fsyncs (metadata.yaml is replaced atomically every few seconds). After a crash (kill -9)
@@ -32,6 +37,7 @@ import math
 import os
 import re
 import shutil
+import sqlite3
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
@@ -529,6 +535,8 @@ class _FileScan:
 
 def _scan_file(path: Path) -> _FileScan:
     """Every message of a file: a finished one through its index, an unfinished one record by record."""
+    if path.suffix == ".db3":
+        return _scan_sqlite(path)
     try:
         with open(path, "rb") as f:
             indexed = _read_indexed(path, f)
@@ -596,6 +604,53 @@ def _scan_stream(path: Path) -> _FileScan:
     return _FileScan(path, schemas, channels, messages, finished, error, metadata)
 
 
+def _scan_sqlite(path: Path) -> _FileScan:
+    """A rosbag2 sqlite3 file as the scan of an MCAP file: its topics as schemas and channels, its rows as messages.
+
+    sqlite3 commits whole transactions, so a file a crash left behind is still finished (its rows are all there)."""
+    if not path.is_file():
+        raise BagError(f"{path}: no such file")
+    try:
+        db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    except sqlite3.Error as exc:
+        raise BagError(f"{path}: cannot open as sqlite3 ({exc})") from None
+    try:
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if not {"topics", "messages"} <= tables:
+            raise BagError(f"{path}: not a rosbag2 sqlite3 bag (no topics/messages tables)")
+        stored: dict[str, str] = {}
+        if "message_definitions" in tables:  # schema 4 (Iron+): the recording machine's own definitions
+            for msgtype, encoding, text in db.execute(
+                    "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"):
+                if encoding == SchemaEncoding.ROS2 and text:
+                    stored[msgtype] = text
+        columns = {r[1] for r in db.execute("PRAGMA table_info(topics)")}
+        qos_column = "offered_qos_profiles" if "offered_qos_profiles" in columns else "''"
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        for tid, name, msgtype, fmt, qos in db.execute(
+                f"SELECT id, name, type, serialization_format, {qos_column} FROM topics"):
+            if fmt != MessageEncoding.CDR:
+                raise BagError(f"{path}: topic {name} is serialized as {fmt!r}, not cdr")
+            text = stored.get(msgtype)
+            if text is None:
+                try:
+                    text = message_definition(msgtype)
+                except DroneEnergyError as exc:
+                    raise BagError(f"{path}: topic {name}: the bag has no definition of {msgtype} and "
+                                   f"this machine neither ({exc})") from None
+            schemas[tid] = Schema(id=tid, name=msgtype, encoding=SchemaEncoding.ROS2, data=text.encode())
+            channels[tid] = Channel(id=tid, topic=name, message_encoding=MessageEncoding.CDR, schema_id=tid,
+                                    metadata={"offered_qos_profiles": qos or ""})
+        messages = [Message(channel_id=tid, sequence=0, log_time=t, publish_time=t, data=bytes(data))
+                    for tid, t, data in db.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp")]
+    except sqlite3.Error as exc:
+        raise BagError(f"{path}: unreadable sqlite3 bag ({exc})") from None
+    finally:
+        db.close()
+    return _FileScan(path, schemas, channels, messages, True, "", {})
+
+
 def _take(rec: object, schemas: dict, channels: dict, messages: list) -> None:
     if isinstance(rec, Schema):
         schemas[rec.id] = rec
@@ -606,12 +661,12 @@ def _take(rec: object, schemas: dict, channels: dict, messages: list) -> None:
 
 
 def bag_files(path: str | Path) -> list[Path]:
-    """The MCAP files of a bag: metadata.yaml's list, plus later files a crash left unlisted."""
+    """The storage files of a bag (MCAP or sqlite3): metadata.yaml's list, plus later files a crash left unlisted."""
     p = Path(path)
     if p.is_file():
         return [p]
     if not p.is_dir():
-        raise BagError(f"{p}: no such bag (a directory with {METADATA}, or an .mcap file)")
+        raise BagError(f"{p}: no such bag (a directory with {METADATA}, or an .mcap or .db3 file)")
     listed: list[Path] = []
     meta = p / METADATA
     if meta.is_file():
@@ -621,13 +676,13 @@ def bag_files(path: str | Path) -> list[Path]:
         except (yaml.YAMLError, KeyError, TypeError) as exc:
             raise BagError(f"{meta}: not rosbag2 metadata ({exc})") from None
     def index(f: Path) -> tuple[int, str]:
-        m = re.search(r"_(\d+)\.mcap$", f.name)
+        m = re.search(r"_(\d+)\.(mcap|db3)$", f.name)
         return (int(m.group(1)) if m else -1, f.name)
 
-    extra = sorted((f for f in p.glob("*.mcap") if f not in listed), key=index)
+    extra = sorted((f for f in [*p.glob("*.mcap"), *p.glob("*.db3")] if f not in listed), key=index)
     files = [f for f in listed if f.exists()] + extra
     if not files:
-        raise BagError(f"{p}: no .mcap files in the bag")
+        raise BagError(f"{p}: no .mcap or .db3 files in the bag")
     return files
 
 
@@ -705,6 +760,8 @@ def recover(path: str | Path) -> list[Path]:
     if not p.is_dir():
         raise BagError(f"{p}: recover works on a bag directory")
     fixed: list[Path] = []
+    if any(f.suffix == ".db3" for f in bag_files(p)):
+        return fixed  # sqlite3 commits whole transactions: its files need no recovery, nor new metadata
     scans = [_scan_file(f) for f in bag_files(p)]
     for s in scans:
         if s.finished:

@@ -1,6 +1,6 @@
 """Recordings of simulated flights with known parameters, written by other tools than ours.
 
-* `write_rosbags_bag`: a rosbag2 MCAP bag written by the `rosbags` library
+* `write_rosbags_bag`: a rosbag2 bag (MCAP or sqlite3) written by the `rosbags` library
   with only `/drone_<i>/battery_state` (and, optionally,
   `/drone_<i>/recharge_cmd`), from the core's seeded draws under the optimal
   table (`evaluate.simulate`). Some readings are not sent, some say
@@ -82,8 +82,9 @@ def simulate(drones: int, steps: int, seed: int, params: ModelParams = TRUE, los
     return Simulated(params, kinds, pct, volt, tr)
 
 
-def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_seconds: float = 10.0) -> Path:
-    """Write the simulated mission as a rosbag2 MCAP bag with the rosbags library (not our writer)."""
+def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_seconds: float = 10.0,
+                      storage: str = "mcap") -> Path:
+    """Write the simulated mission as a rosbag2 bag (storage mcap or sqlite3) with the rosbags library (not our writer)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -93,7 +94,8 @@ def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_se
     drones, steps = sim.kinds.shape
     period = int(round(step_seconds * 1e9))
     empty = np.array([], dtype=np.float32)
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+    plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
+    with Writer(path, version=9, storage_plugin=plugin) as w:
         conns = {}
         for i in range(drones):
             conns[i, "b"] = w.add_connection(f"/drone_{i}/battery_state", battery, typestore=ts)

@@ -281,3 +281,32 @@ def test_sparse_commands_count_at_the_step_of_the_reading_they_answer(tmp_path):
     (f,) = logs.load([tmp_path / "sparse"], logs.ReadOptions(step_seconds=1.0))
     assert f.commanded and f.steps == 10 and f.kinds == {4: "command"}
     assert f.charges().tolist() == [0.0] * 4 + [30.0] + [0.0] * 5
+
+
+def test_sqlite3_bags_read_as_their_mcap_twins(sim, bags, tmp_path):
+    """rosbag2's sqlite3 storage (.db3): with its message_definitions table (Iron+) and without (Humble)."""
+    import sqlite3
+
+    db_bag = write_rosbags_bag(tmp_path / "sqlite", sim, commands=True, storage="sqlite3")
+    db3 = next(db_bag.glob("*.db3"))
+    humble = tmp_path / "humble"
+    humble.mkdir()
+    old = humble / "humble_0.db3"
+    old.write_bytes(db3.read_bytes())
+    with sqlite3.connect(old) as con:  # a Humble bag: no definitions stored, no metadata.yaml either
+        con.execute("DROP TABLE message_definitions")
+    mcap_flights = logs.load([bags[0]], OPTS)
+    for path in (db_bag, db3, humble):
+        flights = logs.load([path], OPTS)
+        assert [f.name for f in flights] == [f.name for f in mcap_flights]
+        y, a = mission.arrays(flights)
+        y0, a0 = mission.arrays(mcap_flights)
+        assert np.array_equal(y, y0, equal_nan=True) and np.array_equal(a, a0)
+    p = subprocess.run([*CLI, "fit", str(db_bag), "--step-seconds", "10", "--json"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["estimates"] == fit.fit(*mission.arrays(mcap_flights)).estimates
+    not_a_bag = tmp_path / "other.db3"
+    with sqlite3.connect(not_a_bag) as con:
+        con.execute("CREATE TABLE t (x)")
+    p = subprocess.run([*CLI, "fit", str(not_a_bag)], capture_output=True, text=True)
+    assert p.returncode == 2 and "not a rosbag2 sqlite3 bag" in p.stderr and "Traceback" not in p.stderr

@@ -24,7 +24,7 @@ from drone_energy.model import ModelParams
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fit", help="fit Dbar, sigma_D, sigma_eta, xbar0, sigma_x0 to recorded missions")
     p.add_argument("recordings", nargs="+", metavar="RECORDING",
-                   help="bag directories (or .mcap files), ArduPilot dataflash .bin, PX4 .ulg")
+                   help="bag directories (or .mcap/.db3 files), ArduPilot dataflash .bin, PX4 .ulg")
     add_config_option(p)
     p.add_argument("--out", metavar="FILE", help="write a config YAML with the fitted model (for solve --config)")
     p.add_argument("--qq", metavar="PNG", help="write the goodness-of-fit plot (QQ plot, autocorrelation)")

@@ -15,7 +15,7 @@ from drone_energy.policies import policy_from_spec
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="replay a recorded bag: diff decisions offline, or --publish it onto ROS topics")
     p.add_argument("recordings", nargs="+", metavar="RECORDING",
-                   help="bag directory (or .mcap file); without belief topics also a dataflash .bin or ULog .ulg")
+                   help="bag directory (or .mcap/.db3 file); without belief topics also a dataflash .bin or ULog .ulg")
     add_config_option(p)
     p.add_argument("--policy", default="dp", metavar="P",
                    help="the belief_nodes' policy spec: dp, a table file, static:LOW,HIGH, ... (default dp)")

@@ -35,11 +35,11 @@ class ReadOptions:
 def kind_of(path: str | Path) -> str:
     """The reader for a path: rosbag (a directory or .mcap file), dataflash (.bin) or ulog (.ulg)."""
     p = Path(path)
-    if p.is_dir() or p.suffix.lower() == ".mcap":
+    if p.is_dir() or p.suffix.lower() in (".mcap", ".db3"):
         return "rosbag"
     if p.suffix.lower() in (".bin", ".ulg"):
         return "dataflash" if p.suffix.lower() == ".bin" else "ulog"
-    raise ConfigError(f"{p}: unknown recording (a rosbag2 bag directory or .mcap file, a dataflash .bin, a ULog .ulg)")
+    raise ConfigError(f"{p}: unknown recording (a rosbag2 bag directory, .mcap or .db3 file, a dataflash .bin, a ULog .ulg)")
 
 
 def read_series(path: str | Path, opts: ReadOptions) -> list[BatterySeries]:
