@@ -203,6 +203,11 @@ class StaticPolicy:
     def act_one(self, t: int, mean: float, var: float, reading: float = math.nan) -> float:
         return clip_one(mean, self.high - mean if mean < self.low else 0.0)
 
+    def thresholds(self, t: np.ndarray | int, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, S) = (low, high) at every step and variance (the pad client asks with them)."""
+        shape = np.shape(var)
+        return np.full(shape, float(self.low)), np.full(shape, float(self.high))
+
 
 @dataclass
 class FailsafePolicy:

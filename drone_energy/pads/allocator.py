@@ -21,6 +21,7 @@ policies (a)-(c) use): `grant` events naming the pad.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,10 +32,11 @@ from drone_energy.pads.sim import ALLOCATORS, queue_order
 
 @dataclass(frozen=True)
 class Event:
-    kind: str  # "grant", "revoke", "dropped"
+    kind: str  # "grant", "revoke", "dropped", "queued" (lockstep: not granted this round)
     drone: str
     pad: int = -1
     reason: str = ""
+    step: int = -1  # lockstep: the round (step) the event answers
 
 
 @dataclass
@@ -88,7 +90,9 @@ class PadAllocator:
     @property
     def queue(self) -> list[str]:
         """Queued drones in the order they would be granted now."""
-        names = list(self._queue)
+        # Natural order of the ids (drone_2 before drone_10): the last tie-break is the drone index, as
+        # in the simulator, whatever order the requests arrived in.
+        names = sorted(self._queue, key=_natural)
         if not names:
             return []
         q = [self._queue[n] for n in names]
@@ -98,14 +102,16 @@ class PadAllocator:
 
     # ------------------------------------------------------------------ messages
 
-    def request(self, drone: str, mean: float, var: float, now: float) -> None:
+    def request(self, drone: str, mean: float, var: float, now: float, since: float | None = None) -> None:
+        """Queue `drone` (first request: at `since`, default now) or refresh its belief."""
         _check_belief(drone, mean, var)
         k = self.pad_of(drone)
         if k is not None:
             self._heard(k, mean, var, now)
             return
         old = self._queue.get(drone)
-        self._queue[drone] = _Queued(old.since if old else now, float(mean), float(var), now)
+        self._queue[drone] = _Queued(old.since if old else (now if since is None else since), float(mean), float(var),
+                                     now)
 
     def alive(self, drone: str, mean: float, var: float, now: float) -> bool:
         """A heartbeat; False when the drone neither holds a pad nor waits (it should request)."""
@@ -151,7 +157,8 @@ class PadAllocator:
 
     # ------------------------------------------------------------------ the clock
 
-    def tick(self, now: float) -> list[Event]:
+    def tick(self, now: float, grant: bool = True) -> list[Event]:
+        """Apply the timeouts, then (`grant`) give every free pad in service to the queue in order."""
         events = []
         for k, p in enumerate(self._pads):
             if p.holder is not None and now - p.seen > self.lease_timeout:
@@ -160,12 +167,18 @@ class PadAllocator:
         for drone in [d for d, q in self._queue.items() if now - q.seen > self.request_timeout]:
             del self._queue[drone]
             events.append(Event("dropped", drone, -1, "request expired"))
+        if not grant:
+            return events
         free = [k for k, p in enumerate(self._pads) if p.holder is None and p.in_service]
         for k, drone in zip(free, self.queue, strict=False):
             p = self._pads[k]
             p.holder, p.seen, p.request = drone, now, self._queue.pop(drone)
             events.append(Event("grant", drone, k))
         return events
+
+
+def _natural(name: str) -> list[tuple[int, int, str]]:
+    return [(1, int(part), "") if part.isdigit() else (0, 0, part) for part in re.split(r"(\d+)", name)]
 
 
 def _check_belief(drone: str, mean: float, var: float) -> None:

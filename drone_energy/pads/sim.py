@@ -15,17 +15,18 @@ grants, charging, consumption, cost).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-from drone_energy import belief, risk
+from drone_energy import risk
 from drone_energy.evaluate import draw
-from drone_energy.model import ModelParams, charge_cost, clip_action, holding_cost, next_level
+from drone_energy.model import ModelParams
+from drone_energy.pads.client import FLY, PAD, WAIT, PadClients, PadPlant  # noqa: F401 (FLY: re-exported)
 from drone_energy.pads.params import PadParams
 
-FLY, WAIT, PAD = 0, 1, 2
 ALLOCATORS = ("fifo", "priority")
 #: Waits of this many steps or more share the last column of the hazard counts.
 HAZARD_COLUMNS = 40
@@ -161,28 +162,22 @@ def compare_pads(a: PadResult, b: PadResult) -> PairedPads:
 
 
 class PadSim:
-    """The state of B swarms of N drones sharing C pads each, stepped by `observe` then `act`."""
+    """The state of B swarms of N drones sharing C pads each, stepped by `observe` then `act`.
 
-    def __init__(self, p: ModelParams, pp: PadParams, d: SwarmDraws) -> None:
+    The drones' side is `client.PadClients` (belief, queue, charges: the code a belief_node runs),
+    the true batteries `client.PadPlant` (what sim_node runs); this class adds the pads and the
+    allocator's grants. `channel` maps the readings to what the drones see (the swarm check passes
+    the ROS gauge's), `keep` records every step's charge, kind and amount bought (`trajectory`).
+    """
+
+    def __init__(self, p: ModelParams, pp: PadParams, d: SwarmDraws,
+                 channel: Callable[[np.ndarray], np.ndarray] | None = None, keep: bool = False) -> None:
         self.p, self.pp, self.d = p, pp, d
+        self.channel = channel
         B, N = d.x0.shape
-        self.t = 0
         self.observed = False
-        self.weight = 1.0
-        self.x = d.x0.copy()
-        self.b: belief.Belief | None = None
-        self.mode = np.full((B, N), FLY, dtype=np.int8)
-        self.wait_since = np.zeros((B, N), dtype=np.int64)
-        self.steps_left = np.zeros((B, N), dtype=np.int64)
-        self.remaining = np.zeros((B, N))
-        # what the filter assumes about the previous step: charge added, consumption law
-        self.prev_action = np.zeros((B, N))
-        self.prev_cmean = np.zeros((B, N))
-        self.prev_cvar = np.zeros((B, N))
-        self.discounted = np.zeros((B, N))
-        self.undiscounted = np.zeros((B, N))
-        self.failures = np.zeros((B, N), dtype=np.int64)
-        self.critical = np.zeros((B, N), dtype=np.int64)
+        self.c = PadClients(p, pp, (B, N))
+        self.plant = PadPlant(p, pp, d.x0)
         self.charges = np.zeros((B, N), dtype=np.int64)
         self.wait_steps = np.zeros((B, N), dtype=np.int64)
         self.waited_total = np.zeros((B, N), dtype=np.int64)  # queue steps of the charges granted so far
@@ -191,12 +186,18 @@ class PadSim:
         # grants among drones waiting j steps at step t, for the mean-field wait law
         self.hazard_den = np.zeros((d.steps, HAZARD_COLUMNS), dtype=np.int64)
         self.hazard_num = np.zeros((d.steps, HAZARD_COLUMNS), dtype=np.int64)
+        self.trajectory: dict[str, np.ndarray] | None = None
+        if keep:
+            T = d.steps
+            self.trajectory = {"charge": np.zeros((B, N, T)), "kind": np.zeros((B, N, T), dtype=np.int8),
+                               "bought": np.zeros((B, N, T)), "mean": np.zeros((B, N, T)),
+                               "var": np.zeros((B, N, T)), "cost": np.zeros((B, N, T))}
 
     # ----------------------------------------------------------------- views
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.x.shape
+        return self.c.mode.shape
 
     @property
     def done(self) -> bool:
@@ -204,11 +205,11 @@ class PadSim:
 
     @property
     def mean(self) -> np.ndarray:
-        return self.b.mean
+        return self.c.mean
 
     @property
     def var(self) -> np.ndarray:
-        return self.b.var
+        return self.c.var
 
     # ----------------------------------------------------------------- a step
 
@@ -217,61 +218,35 @@ class PadSim:
         if self.done or self.observed:
             raise RuntimeError("observe() once per step, before act()")
         y = self.x + self.d.noise[:, :, self.t]
-        if self.t == 0:
-            self.b = belief.initial(self.p, y)
-        else:
-            pr = belief.predict_consuming(self.b, self.prev_action, self.prev_cmean, self.prev_cvar)
-            self.b = belief.correct(pr.mean, pr.var, y, self.p.sd_observation)
+        if self.channel is not None:
+            y = np.asarray(self.channel(y), dtype=float)
+        self.c.observe(y)
         self.observed = True
 
     def act(self, requests: np.ndarray, policy: PadPolicy) -> None:
         """Queue the requesting flying drones, grant free pads, charge, consume, pay; advance to t+1."""
         if not self.observed:
             raise RuntimeError("act() needs observe() first")
-        p, pp, t = self.p, self.pp, self.t
-        new = (self.mode == FLY) & np.asarray(requests, dtype=bool)
-        self.mode[new] = WAIT
-        self.wait_since[new] = t
-        charge = self._grant(policy)
-
-        on_pad = self.mode == PAD
-        last = on_pad & (self.steps_left == 1)  # tops up and takes off: flies this step
-        waiting = self.mode == WAIT
-        flying = (self.mode == FLY) | last
-        air_wait = waiting & (pp.wait_mode == "air")
-        a_step = np.where(on_pad, np.where(last, self.remaining, pp.charge_rate), 0.0)
-        D = self.d.consumption[:, :, t]
-        hover_mean, hover_var = pp.wait_consumption(p.mean_consumption, p.sd_consumption**2)
-        d = np.where(flying, D, np.where(air_wait, pp.hover_factor * D, 0.0))
-        z = self.x + a_step - d
-        # w for every step out of service: queued, or on a pad before the take-off step
-        # (without it a pad would be a free place to sit: no consumption, h only).
-        cost = charge + holding_cost(p, z) + pp.wait_cost * (waiting | (on_pad & ~last))
-        self.discounted += self.weight * cost
-        self.undiscounted += cost
-        airborne = flying | air_wait
-        self.failures += airborne & (z < 0)
-        self.critical += airborne & (z < p.x_safe)
-        self.x = next_level(self.x, a_step, d)
-        self.prev_action = a_step
-        self.prev_cmean = np.where(flying, p.mean_consumption, np.where(air_wait, hover_mean, 0.0))
-        self.prev_cvar = np.where(flying, p.sd_consumption**2, np.where(air_wait, hover_var, 0.0))
-        self.remaining = np.where(on_pad, self.remaining - a_step, 0.0)
-        self.steps_left = np.where(on_pad, self.steps_left - 1, 0)
-        self.mode[last] = FLY
-        self.pad_busy += on_pad.sum(axis=1)
-        self.wait_steps += waiting
-        self.t += 1
-        self.weight *= p.discount
+        t = self.t
+        self.c.ask(requests)
+        bought = self._grant(policy)
+        mean, var = self.c.mean, self.c.var
+        s = self.c.advance(bought)
+        cost, _ = self.plant.apply(s, self.d.consumption[:, :, t])
+        self.pad_busy += s.on_pad.sum(axis=1)
+        self.wait_steps += s.waiting
+        if self.trajectory is not None:
+            for key, v in (("charge", s.charge), ("kind", s.kind), ("bought", s.bought), ("mean", mean),
+                           ("var", var), ("cost", cost)):
+                self.trajectory[key][:, :, t] = v
         self.observed = False
 
     def _grant(self, policy: PadPolicy) -> np.ndarray:
-        """Give free pads to queued drones in the allocator's order; returns this step's charge costs."""
+        """Give free pads to queued drones in the allocator's order; returns the amounts bought now."""
         B, N = self.shape
         waiting = self.mode == WAIT
-        charge = np.zeros((B, N))
         if not waiting.any():
-            return charge
+            return np.zeros((B, N))
         free = self.pp.pads - (self.mode == PAD).sum(axis=1)
         order = queue_order(self.p, policy.allocator, self.mean, self.var, self.wait_since, waiting)
         rank = np.empty_like(order)
@@ -282,33 +257,23 @@ class PadSim:
         np.add.at(self.hazard_den[self.t], col[waiting], 1)
         np.add.at(self.hazard_num[self.t], col[granted], 1)
         if not granted.any():
-            return charge
-        amount = np.where(granted, clip_action(self.mean, policy.target(self) - self.mean), 0.0)
-        # A queued drone whose target is already met (e.g. it waited on the ground and a reading
-        # raised its mean) leaves the queue without charging.
-        declined = granted & (amount <= 0)
-        self.mode[declined] = FLY
-        granted &= amount > 0
-        self.mode[granted] = PAD
-        self.remaining = np.where(granted, amount, self.remaining)
-        self.steps_left = np.where(granted, self.pp.charge_steps(amount), self.steps_left)
-        self.charges += granted
-        self.waited_total += np.where(granted, waited, 0)
-        self.max_wait = np.maximum(self.max_wait, np.where(granted, waited, 0).max(axis=1))
-        # K + c a is paid when the charge starts (the whole charge is bought then).
-        return np.where(granted, charge_cost(self.p, amount), 0.0)
+            return np.zeros((B, N))
+        amount, charging = self.c.grant(granted, policy.target(self))
+        self.charges += charging
+        self.waited_total += np.where(charging, waited, 0)
+        self.max_wait = np.maximum(self.max_wait, np.where(charging, waited, 0).max(axis=1))
+        return amount
 
     def fork(self, index: np.ndarray, x: np.ndarray, d: SwarmDraws) -> PadSim:
         """A new simulator whose swarm k is this one's swarm index[k] as it stands now (beliefs, modes,
         queue, pads), with true levels `x` and future draws `d`; its costs and counters start at 0.
 
         For look-ahead: the controller knows the beliefs, not the levels, so `x` is sampled from them."""
-        sim = PadSim(self.p, self.pp, d)
-        sim.t, sim.observed, sim.weight = self.t, self.observed, self.weight
-        sim.x = np.array(x, dtype=float)
-        sim.b = belief.Belief(self.b.mean[index], self.b.var[index]) if self.b is not None else None
-        for name in ("mode", "wait_since", "steps_left", "remaining", "prev_action", "prev_cmean", "prev_cvar"):
-            setattr(sim, name, getattr(self, name)[index].copy())
+        sim = PadSim(self.p, self.pp, d, self.channel)
+        sim.observed = self.observed
+        sim.c = self.c.take(index)
+        sim.plant = PadPlant(self.p, self.pp, x)
+        sim.plant.weight = self.plant.weight
         return sim
 
     def step(self, policy: PadPolicy) -> None:
@@ -335,6 +300,18 @@ class PadSim:
             max_wait=self.max_wait.copy(),
             drone_cost=self.discounted.copy(),
         )
+
+
+def _forward(owner: str, name: str) -> property:
+    """PadSim.<name> is its clients' (or plant's) <name>: the look-ahead policies read them there."""
+    return property(lambda self: getattr(getattr(self, owner), name),
+                    lambda self, v: setattr(getattr(self, owner), name, v))
+
+
+for _name in ("t", "b", "mode", "wait_since", "steps_left", "remaining", "prev_action", "prev_cmean", "prev_cvar"):
+    setattr(PadSim, _name, _forward("c", _name))
+for _name in ("x", "weight", "discounted", "undiscounted", "failures", "critical"):
+    setattr(PadSim, _name, _forward("plant", _name))
 
 
 def run_pads(p: ModelParams, pp: PadParams, policy: PadPolicy, d: SwarmDraws) -> tuple[PadResult, PadSim]:
