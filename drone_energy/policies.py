@@ -164,7 +164,7 @@ class TablePolicy:
 
 
 def constraint_of(sol: Solution) -> dict | None:
-    """The `constraint` record of a table file, from the solver's info (README "Safety")."""
+    """The `constraint` record of a table file, from the solver's info (docs/guide/safety.md)."""
     info = sol.info
     if "max_risk" in info:
         return {
@@ -202,6 +202,11 @@ class StaticPolicy:
 
     def act_one(self, t: int, mean: float, var: float, reading: float = math.nan) -> float:
         return clip_one(mean, self.high - mean if mean < self.low else 0.0)
+
+    def thresholds(self, t: np.ndarray | int, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, S) = (low, high) at every step and variance (the pad client asks with them)."""
+        shape = np.shape(var)
+        return np.full(shape, float(self.low)), np.full(shape, float(self.high))
 
 
 @dataclass
@@ -247,7 +252,7 @@ def _failsafe(arg: str, params: ModelParams) -> FailsafePolicy:
 
 
 def _risk(arg: str, params: ModelParams) -> TablePolicy:
-    """The exact table under the per-step chance constraint at eps (README "Safety")."""
+    """The exact table under the per-step chance constraint at eps (docs/guide/safety.md)."""
     from drone_energy.risk import check_eps
     from drone_energy.solver import solve_exact
 
