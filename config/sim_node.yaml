@@ -30,6 +30,7 @@
     reset_nodes: true
     # subscribers besides the belief_node (a recorder, a monitor) that every drone's battery_state and true_level must have matched before step 0
     extra_subscribers: 0
+    extra_battery_subscribers: -1
     # write the mission result as JSON here (empty: print only)
     result_file: ''
     ack_timeout: 3.0

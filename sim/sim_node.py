@@ -10,7 +10,9 @@ matched to the step by the `step` field, so a late command is never applied to
 the wrong step).
 
 * lockstep: step t+1 is published as soon as every drone's decision for step t
-  has arrived; readings are re-sent to silent drones after `resend_after` s,
+  has arrived; readings are re-sent to silent drones after `resend_after` s
+  (then after twice as long each time within the step, up to 4 x resend_after:
+  1,000 drones re-sent every 0.5 s flooded a loaded machine),
   and after `step_timeout` s the stragglers are reported and charge nothing.
 * free: one step every 1/rate s; a decision that has not arrived by then
   counts as a straggler (charge 0).
@@ -70,13 +72,15 @@ PARAMETERS: tuple[Param, ...] = (
     Param("step_period", 1.0, "seconds of header.stamp between steps (the belief_nodes' step_period)", positive),
     Param("start_stamp", -1.0, "stamp (s) of step 0; negative: the system time when the mission starts"),
     Param("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers", positive),
-    Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)",
+    Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never); "
+          "then after twice as long each time, up to 4 x this",
           non_negative),
     Param("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)", positive),
     Param("reset_nodes", True, "call each drone's reset_mission service before step 0 and after the last step (its "
           "watchdog then stops)"),
     Param("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's "
           "battery_state and true_level must have matched before step 0", non_negative),
+    Param("extra_battery_subscribers", -1, "the same for battery_state alone (-1: extra_subscribers)", at_least(-1)),
     Param("result_file", "", "write the mission result as JSON here (empty: print only)"),
     Param("ack_timeout", 3.0, "at the end, seconds to wait until every reliable subscriber (a recorder) has "
           "acknowledged the last true_level and battery_state (exiting drops unacknowledged samples)", non_negative),
@@ -116,6 +120,8 @@ class SimNode(Node):
         self.reset_clients = [self.create_client(Trigger, f"{ns}/reset_mission") for ns in self.names]
         self.reset_nodes = p["reset_nodes"]
         self.extra_subscribers = p["extra_subscribers"]
+        extra_battery = p["extra_battery_subscribers"]
+        self.battery_readers = 1 + (self.extra_subscribers if extra_battery < 0 else extra_battery)
         self.pending = list(range(self.n))  # drones not matched yet (_not_ready)
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
@@ -140,7 +146,7 @@ class SimNode(Node):
     # ------------------------------------------------------------ start-up
 
     def _ready(self, i: int) -> bool:
-        return (self.battery_pubs[i].get_subscription_count() >= 1 + self.extra_subscribers
+        return (self.battery_pubs[i].get_subscription_count() >= self.battery_readers
                 and self.truth_pubs[i].get_subscription_count() >= self.extra_subscribers
                 and self.belief_subs[i].get_publisher_count() >= 1
                 and (not self.reset_nodes or self.reset_clients[i].service_is_ready()))
@@ -163,7 +169,7 @@ class SimNode(Node):
             i = self.names.index(missing[0])
             self.get_logger().info(
                 f"waiting for {len(missing)} drones, e.g. {missing[0]}: battery_state subscribers "
-                f"{self.battery_pubs[i].get_subscription_count()}/{1 + self.extra_subscribers}, true_level subscribers "
+                f"{self.battery_pubs[i].get_subscription_count()}/{self.battery_readers}, true_level subscribers "
                 f"{self.truth_pubs[i].get_subscription_count()}/{self.extra_subscribers}, belief publishers "
                 f"{self.belief_subs[i].get_publisher_count()}/1, reset service "
                 f"{'ready' if self.reset_clients[i].service_is_ready() else 'not ready'}")
@@ -207,10 +213,11 @@ class SimNode(Node):
             missing = np.flatnonzero(np.isnan(self.charges))
             if waited > self.step_timeout:
                 self._advance()
-            elif self.resend_after > 0 and now - self.resent_at > self.resend_after:
+            elif self.resend_after > 0 and now - self.resent_at > self.resend_wait:
                 for i in missing:
                     self.battery_pubs[i].publish(self.messages[i])
                 self.resent_at = now
+                self.resend_wait = min(2 * self.resend_wait, 4 * self.resend_after)
                 self.resent += len(missing)
                 self.resent_steps += 1
                 self.get_logger().info(f"step {self.plant.t}: {len(missing)} decisions missing after {waited:.2f} s; "
@@ -242,6 +249,7 @@ class SimNode(Node):
             fill_battery_state(msg, stamp, fraction[i], voltage[i], frame_id=self.names[i].strip("/"))
             self.messages.append(msg)
         self.published_at = self.resent_at = time.monotonic()
+        self.resend_wait = self.resend_after
         for pub, msg in zip(self.battery_pubs, self.messages, strict=True):
             pub.publish(msg)
 

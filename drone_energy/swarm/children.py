@@ -76,8 +76,9 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
     p = {"drones": opts.drones, "seed": opts.seed, "steps": steps, "mode": opts.mode, "config": opts.config or "''",
          "result_file": str(run_dir / "sim_result.json"), "step_timeout": opts.step_timeout,
          "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX,
-         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers.
-         "extra_subscribers": 1 + (1 if opts.record_dir else 0)}
+         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers; of battery_state
+         # the monitor reads drone 0's only.
+         "extra_subscribers": 1 + (1 if opts.record_dir else 0), "extra_battery_subscribers": 1 if opts.record_dir else 0}
     if opts.mode == "lockstep":
         p["start_stamp"] = START_STAMP
     else:

@@ -2,9 +2,11 @@
 
     python -m drone_energy.swarm.monitor --drones N --fd FD --want JSON [--announce]
 
-It subscribes to every drone's `belief`, `true_level` and `battery_state`, watches the ROS
-graph for the endpoints `--want` names, and (`--announce`) before the sim starts announces the
-sim's topics (publishing nothing), so the recorder is subscribed to them before step 0.
+It subscribes to every drone's `belief` and `true_level` (and drone 0's `battery_state`, for the
+time of the first reading), waits until its own `belief` readers have matched every drone's
+publisher (matched counts, O(drones)), watches the ROS graph for the endpoints `--want` names (the
+recorder's, when there is one: none without), and (`--announce`) before the sim starts announces
+the sim's topics (publishing nothing), so the recorder is subscribed to them before step 0.
 
 Being a child, it takes ROS_DOMAIN_ID, the discovery range and the discovery server from the
 environment the runner gives it, like every other child: the runner never changes its own
@@ -75,9 +77,10 @@ class MonitorNode(Node):
             # transient local: the sim's first true_level reaches us even if we match its writer late
             self.create_subscription(Float64MultiArray, f"{ns}/true_level", partial(self._on_truth, i),
                                      QoSProfile(depth=1000, durability=TRUTH_QOS.durability))
-            # raw: only the arrival matters here, so no BatteryState is built (one per drone and step)
-            self.create_subscription(BatteryState, f"{ns}/battery_state", partial(self._on_battery, i),
-                                     qos_profile_sensor_data, raw=True)
+            if i == 0:
+                # Only the first reading's arrival matters here: one drone's, raw (no BatteryState is built).
+                self.create_subscription(BatteryState, f"{ns}/battery_state", partial(self._on_battery, i),
+                                         qos_profile_sensor_data, raw=True)
             if announce:
                 # the sim's own QoS, so the recorder subscribes exactly as it would to the sim
                 self.announcers.append(self.create_publisher(BatteryState, f"{ns}/battery_state", SIM_BATTERY_QOS))

@@ -30,6 +30,7 @@ from drone_energy.swarm.faults import FaultInjector
 from drone_energy.swarm.monitor_link import MonitorLink
 from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
 from drone_energy.swarm.report import SwarmSummary
+from drone_energy.swarm.transport import transport_env
 from drone_energy.swarm.verify import verify
 
 #: Seconds between CPU/memory samples of the children while the run waits: peaks are of these samples, and the
@@ -72,10 +73,12 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
             _, address = start_discovery_server(sup)
             s.discovery_server = address
         # Every child gets its environment explicitly; this process's own stays as it is.
-        env = child_env(os.environ, domain, address)
+        # Shared memory sized for a swarm's bursts (swarm/transport.py), unless the user chose a transport.
+        transport = transport_env(os.environ, run_dir)
+        env = {**child_env(os.environ, domain, address), **transport}
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
-        graph_env = child_env(os.environ, domain, address, super_client=True)
+        graph_env = {**child_env(os.environ, domain, address, super_client=True), **transport}
         # max_risk 0: the nodes warn at the eps their table records (none for the paper's dp), as offline.
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
                   "max_risk": 0.0}
@@ -95,10 +98,12 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         drone_child = {i: c for c, (first, count) in zip(belief_children, groups(opts.drones, opts.group), strict=True)
                        for i in range(first, first + count)}
         recorder = start_recorder(sup, opts.record_dir, graph_env) if opts.record_dir else None
-        rec = 1 if recorder else 0
-        want = {"belief": (1, 1 + rec), "battery_state": (0, 2 + rec)}
-        if recorder:
-            want.update({"recharge_cmd": (1, 1), "true_level": (0, 2)})
+        # Graph counts only for the recorder's subscriptions: without one, the monitor's own matched counts
+        # (its belief readers) and the sim's (battery_state, true_level) are the whole wait, O(drones); polling
+        # the graph for every drone's topics was the part of start-up that grew fastest (docs/guide/swarm.md
+        # "Scaling").
+        want = {"belief": (1, 2), "battery_state": (0, 2), "recharge_cmd": (1, 1), "true_level": (0, 2)} \
+            if recorder else {}
         monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
         say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
             f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
