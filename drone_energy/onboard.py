@@ -133,12 +133,15 @@ def missions_with_late_steps(
     late: list[set[int]],
     channel=None,
     silence_steps: int = 5,
+    unheard: list[set[int]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """What a free-running mission does when some decisions come too late.
+    """What a mission does when some decisions come too late, or some readings never come.
 
     Drone i's decision for a step in `late[i]` arrived after that step ended, so
     the plant charged nothing; the drone (like a belief_node) still counts its
     decision as made, so its belief goes on from the charge it commanded.
+    A step in `unheard[i]` reached the drone without its reading (a radio link
+    down): it takes that step predict-only, as its belief_node does.
     `d` are `evaluate.draw` draws, `channel` maps readings as in `simulate`.
     Returns the discounted costs (N,) and the commanded charges (N, steps).
     """
@@ -152,6 +155,7 @@ def missions_with_late_steps(
         t = plant.t
         y = plant.reading()
         y = channel(y) if channel is not None else y
-        commanded[:, t] = [c.decide(float(v)).charge for c, v in zip(controllers, y, strict=True)]
+        commanded[:, t] = [c.decide(None if unheard and t in unheard[i] else float(v)).charge
+                           for i, (c, v) in enumerate(zip(controllers, y, strict=True))]
         plant.apply(np.where([t in late[i] for i in range(n)], 0.0, commanded[:, t]))
     return plant.discounted.copy(), commanded

@@ -36,7 +36,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -208,7 +208,10 @@ class Supervisor:
     """The children of one run. Use as a context manager: leaving it always stops them."""
 
     def __init__(self, log_dir: str | Path | None = None, grace: float = 10.0, stagger: float = 0.05,
-                 clean_shm: bool = True) -> None:
+                 clean_shm: bool = True, place: Callable[[str], Sequence[str]] | None = None) -> None:
+        """`place(name)`: the command prefix a child of that name starts under (e.g. `ip netns exec <ns>`
+        for a simulated host, swarm/hosts.py); it must exec the program, so the child keeps its pid."""
+        self.place = place
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="drone_energy_swarm_"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.grace = grace
@@ -226,6 +229,7 @@ class Supervisor:
         `pass_fds` stay open in the child (e.g. a socketpair end)."""
         if any(c.name == name and c.alive() for c in self.children):
             raise ValueError(f"a child named {name!r} is already running")
+        argv = [*(self.place(name) if self.place else ()), *argv]
         log_path = self.log_dir / f"{re.sub(r'[^A-Za-z0-9_.-]', '_', name)}.log"
         log = open(log_path, "ab")  # noqa: SIM115 - the child owns it; closed after Popen
         try:
@@ -406,10 +410,12 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
-def udp_port_bound(port: int) -> bool:
-    """Whether some socket on this machine is bound to UDP `port` (from /proc/net/udp)."""
+def udp_port_bound(port: int, pid: int | None = None) -> bool:
+    """Whether some socket is bound to UDP `port` in this process's network namespace (from /proc/net/udp),
+    or in process `pid`'s (a child on a simulated host)."""
     hexport = f":{port:04X}"
-    for table in ("/proc/net/udp", "/proc/net/udp6"):
+    net = f"/proc/{pid}/net" if pid is not None else "/proc/net"
+    for table in (f"{net}/udp", f"{net}/udp6"):
         with contextlib.suppress(OSError):
             for line in Path(table).read_text().splitlines()[1:]:
                 if line.split()[1].endswith(hexport):
@@ -427,10 +433,15 @@ def discovery_server_env() -> dict[str, str]:
 
 def start_discovery_server(sup: Supervisor, port: int | None = None, host: str = "127.0.0.1",
                            timeout: float = 10.0) -> tuple[Child, str]:
-    """Start a Fast DDS discovery server; returns the child and the ROS_DISCOVERY_SERVER value."""
-    port = port or free_udp_port(host)
+    """Start a Fast DDS discovery server; returns the child and the ROS_DISCOVERY_SERVER value.
+
+    On a simulated host (`sup.place`), `host` is that host's address: the port is one free here (so no
+    socket of this namespace can pass for the server's), and the check reads the server's own namespace."""
+    placed = bool(sup.place and sup.place("discovery_server"))
+    port = port or free_udp_port("127.0.0.1" if placed else host)
     env = {**os.environ, **discovery_server_env()}
     child = sup.start("discovery_server", [venv_bin("fast-discovery-server"), "-i", "0", "-l", host, "-p", str(port)],
                       env=env)
-    sup.wait_until(lambda: udp_port_bound(port), timeout, f"the discovery server on UDP {host}:{port}", watch=[child])
+    sup.wait_until(lambda: udp_port_bound(port, child.pid if placed else None), timeout,
+                   f"the discovery server on UDP {host}:{port}", watch=[child])
     return child, f"{host}:{port}"

@@ -68,6 +68,56 @@ def test_hosts_talk_over_their_links_and_a_link_down_stops_it() -> None:
     assert not {topo.air, *(h.netns for h in topo.hosts)} & set(hosts.run_namespaces())
 
 
+COUNTER = """
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind((sys.argv[1], 50001))
+s.settimeout(2.0)
+print("ready", flush=True)
+got = 0
+try:
+    while True:
+        if s.recv(100) == b"end":
+            break
+        got += 1
+except TimeoutError:
+    pass
+print(got, flush=True)
+"""
+BURST = """
+import socket, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+for _ in range(int(sys.argv[2])):
+    s.sendto(b"x", (sys.argv[1], 50001))
+    time.sleep(0.0005)
+for _ in range(50):
+    s.sendto(b"end", (sys.argv[1], 50001))
+"""
+
+
+def _received(topo: Topology, n: int) -> int:
+    target = topo.hosts[2].address
+    rx = subprocess.Popen([*topo.prefix(2), sys.executable, "-c", COUNTER, target], stdout=subprocess.PIPE, text=True)
+    try:
+        assert rx.stdout.readline().strip() == "ready"
+        subprocess.run([*topo.prefix(1), sys.executable, "-c", BURST, target, str(n)], check=True, timeout=30)
+        return int(rx.stdout.readline())
+    finally:
+        rx.kill()
+        rx.wait()
+
+
+def test_packet_loss_drops_about_that_share_and_goes_away_again() -> None:
+    with Topology(3, octet=249) as topo:
+        assert _received(topo, 400) == 400
+        topo.set_loss(1, 0.3)
+        got = _received(topo, 2000)
+        # Binomial(2000, 0.7): sd about 20; the bounds are 5 sd wide.
+        assert 1300 < got < 1500, got
+        topo.set_loss(1, 0.0)
+        assert _received(topo, 400) == 400
+
+
 def test_a_crashed_runs_namespaces_are_removed_by_the_next_run() -> None:
     victim = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:

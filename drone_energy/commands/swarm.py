@@ -29,14 +29,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", metavar="P", action="append", default=[],
                    help="also evaluate policy P offline on the same draws (e.g. failsafe:30; repeatable)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds for start-up plus mission (default 900)")
-    p.add_argument("--step-timeout", type=float, default=60.0,
-                   help="lockstep: seconds the sim waits for a drone's decision before reporting it (default 60)")
+    p.add_argument("--step-timeout", type=float, default=None,
+                   help="lockstep: seconds the sim waits for a drone's decision before it charges it nothing "
+                        "(default 60; 1 with --link-down/--link-loss, so a silent host slows each step by 1 s)")
     p.add_argument("--run-dir", metavar="DIR", help="logs, policy table, sim result, summary (default: a temp dir)")
     p.add_argument("--kill-drone", action="append", default=[], metavar="I@STEP",
                    help="fault injection: SIGKILL drone I's process after it decided STEP (repeatable)")
     p.add_argument("--restart-drone", action="append", default=[], metavar="I@STEP",
                    help="fault injection: SIGKILL drone I after STEP and restart it from its last belief")
     p.add_argument("--kill-recorder-at", type=int, metavar="STEP", help="fault injection: SIGKILL the recorder after STEP")
+    p.add_argument("--hosts", type=int, default=1, metavar="H",
+                   help="spread the run over H simulated hosts (network namespaces on a private bridge; needs root): "
+                        "sim, monitor, recorder and discovery server on host 0, the belief processes on hosts 1..H-1")
+    p.add_argument("--link-down", action="append", default=[], metavar="HOST:STEP:SECONDS",
+                   help="radio fault: drone host HOST's link down for SECONDS from step STEP (with --hosts; repeatable)")
+    p.add_argument("--link-loss", action="append", default=[], metavar="HOST:STEP:SECONDS:PCT",
+                   help="radio fault: drop PCT %% of drone host HOST's packets at random for SECONDS from step STEP")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -56,17 +64,39 @@ def _faults(args: argparse.Namespace):
     return out
 
 
+def _link_faults(args: argparse.Namespace):
+    from drone_energy.swarm.options import LinkFault
+
+    out = []
+    for spec, loss in [(s, False) for s in args.link_down] + [(s, True) for s in args.link_loss]:
+        parts = spec.split(":")
+        try:
+            if len(parts) != (4 if loss else 3):
+                raise ValueError
+            host, step, seconds = int(parts[0]), int(parts[1]), float(parts[2])
+            pct = float(parts[3]) if loss else 0.0
+        except ValueError:
+            raise ConfigError(f"expected {'HOST:STEP:SECONDS:PCT' if loss else 'HOST:STEP:SECONDS'}, "
+                              f"got {spec!r}") from None
+        if loss and not 0 < pct < 100:
+            raise ConfigError(f"--link-loss {spec}: PCT must be in (0, 100)")
+        out.append(LinkFault(host, step, seconds, pct / 100))
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from drone_energy.supervisor import terminate_raises
     from drone_energy.swarm import SwarmOptions, format_table, run_swarm
 
+    links = _link_faults(args)
     record = None
     if not args.no_record:
         record = args.record_dir or f"bags/swarm_{args.drones}_{datetime.now(UTC):%Y%m%d-%H%M%S}"
     opts = SwarmOptions(
         drones=args.drones, policy=args.policy, seed=args.seed, steps=args.steps, mode=args.mode, rate=args.rate,
         group=args.group, discovery=args.discovery, record_dir=record, config=args.config, timeout=args.timeout,
-        step_timeout=args.step_timeout, run_dir=args.run_dir, baseline=(args.baseline or [None])[0],
+        step_timeout=args.step_timeout if args.step_timeout is not None else (1.0 if links else 60.0),
+        hosts=args.hosts, link_faults=links, run_dir=args.run_dir, baseline=(args.baseline or [None])[0],
         other_baselines=args.baseline[1:], faults=_faults(args),
         progress=None if args.json else (lambda msg: print(f"swarm: {msg}", file=sys.stderr, flush=True)),
     )

@@ -54,6 +54,25 @@ def _ip(*args: str, check: bool = True) -> str:
     return out.stdout
 
 
+def _tc(*args: str, check: bool = True) -> None:
+    try:
+        out = subprocess.run(["tc", *args], capture_output=True, text=True, timeout=10)
+    except FileNotFoundError:
+        raise HostsError("the `tc` command (iproute2) is not installed") from None
+    if check and out.returncode != 0:
+        raise HostsError(f"tc {' '.join(args)}: {out.stderr.strip() or f'exit code {out.returncode}'}")
+
+
+def loss_program(loss: float) -> str:
+    """Classic BPF (tc `bytecode` form) that matches a share `loss` of packets at random (the kernel's
+    prandom, SKF_AD_RANDOM): load a random word, match if it exceeds (1 - loss) * 2^32 - 1."""
+    if not 0 < loss < 1:
+        raise ValueError(f"loss must be in (0, 1), got {loss}")
+    threshold = int(round((1 - loss) * 2**32)) - 1
+    random_word = 2**32 - 0x1000 + 56  # SKF_AD_OFF + SKF_AD_RANDOM as an unsigned k
+    return f"4,32 0 0 {random_word},37 0 1 {threshold},6 0 0 {2**32 - 1},6 0 0 0"
+
+
 def unavailable() -> str | None:
     """Why simulated hosts cannot be made here (None: they can): root and iproute2 are needed."""
     if os.geteuid() != 0:
@@ -184,6 +203,28 @@ class Topology:
         """
         link = self.hosts[host].link
         _ip("-n", self.air, "link", "set", link, *(("master", "br0") if up else ("nomaster",)))
+
+    def set_loss(self, host: int, loss: float) -> None:
+        """Drop a share `loss` of the packets host `host` sends and receives, at random (0: none).
+
+        The kernel here has no sch_netem, no gact action and no nft/iptables tools, so: an HTB root qdisc
+        on both ends of the host's veth, a classic-BPF filter (`loss_program`) that sends the chosen
+        packets to a class whose queue is a pfifo of limit 0, which drops everything it is given; the
+        rest goes to the default class. The kernel's random numbers are not seeded: which packets go is
+        not reproducible, so the offline check reads what each drone missed from its own report.
+        """
+        h = self.hosts[host]
+        for ns, dev in ((h.netns, "eth0"), (self.air, h.link)):
+            _tc("-n", ns, "qdisc", "del", "dev", dev, "root", check=False)
+            if loss == 0:
+                continue
+            _tc("-n", ns, "qdisc", "add", "dev", dev, "root", "handle", "1:", "htb", "default", "10")
+            for cls in ("1:10", "1:20"):
+                _tc("-n", ns, "class", "add", "dev", dev, "parent", "1:", "classid", cls, "htb", "rate", "10gbit",
+                    "quantum", "60000")
+            _tc("-n", ns, "qdisc", "add", "dev", dev, "parent", "1:20", "handle", "20:", "pfifo", "limit", "0")
+            _tc("-n", ns, "filter", "add", "dev", dev, "parent", "1:", "bpf", "bytecode", loss_program(loss),
+                "classid", "1:20")
 
     def link_is_up(self, host: int) -> bool:
         info = json.loads(_ip("-n", self.air, "-j", "link", "show", "dev", self.hosts[host].link))

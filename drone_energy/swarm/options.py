@@ -28,6 +28,17 @@ class Fault:
 
 
 @dataclass
+class LinkFault:
+    """A radio fault: drone host `host`'s link is down for `seconds` from the moment the first drone decides
+    step `step` (swarm/multihost.py); `loss` > 0 instead drops that share of its packets for the time."""
+
+    host: int
+    step: int
+    seconds: float
+    loss: float = 0.0  # 0: the link is down; in (0, 1): random packet loss on the host's link
+
+
+@dataclass
 class SwarmOptions:
     drones: int = 10
     policy: str = "dp"
@@ -46,6 +57,8 @@ class SwarmOptions:
     baseline: str | None = None  # a policy evaluated offline on the same draws, for comparison
     other_baselines: list[str] = field(default_factory=list)  # more such policies, in further columns
     faults: list[Fault] = field(default_factory=list)
+    hosts: int = 1  # simulated hosts (network namespaces, swarm/hosts.py): ground + hosts-1 drone hosts; 1: none
+    link_faults: list[LinkFault] = field(default_factory=list)
     progress: Callable[[str], None] | None = None
 
 
@@ -62,7 +75,9 @@ def participants(opts: SwarmOptions) -> int:
 def use_server(opts: SwarmOptions) -> bool:
     if opts.discovery not in ("auto", "localhost", "server"):
         raise ConfigError(f"discovery must be auto, localhost or server (got {opts.discovery!r})")
-    return opts.discovery == "server" or (opts.discovery == "auto" and participants(opts) > SERVER_ABOVE)
+    if opts.hosts > 1 and opts.discovery == "localhost":
+        raise ConfigError("--hosts needs the discovery server (a process on another host is not on localhost)")
+    return opts.discovery == "server" or opts.hosts > 1 or (opts.discovery == "auto" and participants(opts) > SERVER_ABOVE)
 
 
 def validate(opts: SwarmOptions) -> None:
@@ -83,3 +98,15 @@ def validate(opts: SwarmOptions) -> None:
             raise ConfigError(f"fault: drone {f.drone} out of range 0..{opts.drones - 1}")
         if f.restart and (opts.group != 1 or opts.mode != "lockstep"):
             raise ConfigError("a restart needs one process per drone (--group 1) and lockstep mode")
+    if opts.hosts < 1:
+        raise ConfigError(f"--hosts must be >= 1 (got {opts.hosts})")
+    if opts.hosts > 1 and len(groups(opts.drones, opts.group)) < opts.hosts - 1:
+        raise ConfigError(f"--hosts {opts.hosts}: {opts.hosts - 1} drone hosts but only "
+                          f"{len(groups(opts.drones, opts.group))} belief process(es) to put on them")
+    for lf in opts.link_faults:
+        if not 1 <= lf.host < opts.hosts:
+            raise ConfigError(f"link fault: host {lf.host} is not a drone host (1..{opts.hosts - 1}; 0 is the ground)")
+        if lf.step < 0 or not lf.seconds > 0 or not 0 <= lf.loss < 1:
+            raise ConfigError(f"link fault {lf}: needs step >= 0, seconds > 0 and loss in [0, 1)")
+        if opts.mode != "lockstep":
+            raise ConfigError("link faults need lockstep mode (the offline check replays the steps each drone missed)")

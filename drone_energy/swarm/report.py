@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from drone_energy.swarm.children import Restart, Usage
+from drone_energy.swarm.multihost import HostsReport
 
 
 @dataclass
@@ -22,6 +23,7 @@ class DroneResult:
     stragglers: int  # steps the sim waited for this drone in vain (lockstep) or got its decision late (free)
     decisions_received: int
     failures: int
+    missed_steps: list[int] = field(default_factory=list)  # steps the drone took predict-only (as it reported)
     baseline_cost: float | None = None
     first_missing_step: int | None = None
     first_mismatch_step: int | None = None
@@ -58,7 +60,7 @@ class Verification:
 
 #: Keys of the JSON summary that are left out while they have no value (as the runner never reached them).
 _OPTIONAL = {"discovery_server", "graph_seconds", "sim_ready_seconds", "mission_seconds", "bag_wait_seconds",
-             "bag_recovered", "bag_messages", "interrupted"}
+             "bag_recovered", "bag_messages", "interrupted", "hosts"}
 
 
 @dataclass
@@ -89,6 +91,7 @@ class SwarmSummary:
     teardown_sigkilled: list[str] = field(default_factory=list)
     shm_files_removed: int = 0
     processes: Usage | None = None  # after the teardown
+    hosts: HostsReport | None = None  # a multi-host run (--hosts)
     bag_recovered: list[str] | None = None
     bag_messages: dict[str, int] | None = None
     interrupted: str | None = None
@@ -113,6 +116,8 @@ class SwarmSummary:
                 value = [asdict(r) for r in value]
             elif f.name == "processes":
                 value = asdict(value) if value is not None else {}
+            elif f.name == "hosts" and value is not None:
+                value = asdict(value)
             out[f.name] = value
         if self.check is None:
             out.update({"decisions_match": False, "total_cost": None, "offline_total_cost": None})

@@ -28,6 +28,7 @@ from drone_energy.swarm.children import (
 )
 from drone_energy.swarm.faults import FaultInjector
 from drone_energy.swarm.monitor_link import MonitorLink
+from drone_energy.swarm.multihost import ROS_ENV, MultiHost, require_hosts
 from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
 from drone_energy.swarm.report import SwarmSummary
 from drone_energy.swarm.verify import verify
@@ -36,6 +37,8 @@ from drone_energy.swarm.verify import verify
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     """Run one mission; always tears down every child process."""
     validate(opts)
+    if opts.hosts > 1:
+        require_hosts(opts)
     say = opts.progress or (lambda msg: None)
     t0 = time.monotonic()
     params, solver_options = load_file(opts.config)
@@ -54,7 +57,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     policy = policy_from_spec(node_policy, params, solver_options)
     server = use_server(opts)
     domain, domain_claim = claim_domain()
-    sup = Supervisor(run_dir / "logs")
+    multi = MultiHost(opts, domain, say) if opts.hosts > 1 else None
+    sup = Supervisor(run_dir / "logs", place=multi.place if multi else None)
     monitor: MonitorLink | None = None
     s = SwarmSummary(
         drones=opts.drones, seed=opts.seed, steps=steps, policy=opts.policy, mode=opts.mode, group=opts.group,
@@ -64,14 +68,19 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     sim_result: dict | None = None
     try:
         address = None
+        if multi:
+            multi.create()
         if server:
-            _, address = start_discovery_server(sup)
+            _, address = start_discovery_server(sup, **({"host": multi.ground_address} if multi else {}))
             s.discovery_server = address
         # Every child gets its environment explicitly; this process's own stays as it is.
         env = child_env(os.environ, domain, address)
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
         graph_env = child_env(os.environ, domain, address, super_client=True)
+        if multi:
+            env.update(ROS_ENV)
+            graph_env.update(ROS_ENV)
         # max_risk 0: the nodes warn at the eps their table records (none for the paper's dp), as offline.
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
                   "max_risk": 0.0}
@@ -106,11 +115,13 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         sim = start_sim(sup, opts, steps, run_dir, graph_env)
         say(f"graph complete after {s.graph_seconds:.1f} s; sim_node started")
         injector = FaultInjector(opts.faults, drone_child, recorder, say)
-        monitor.on_decision = injector.on_decision
+        monitor.on_decision = injector.on_decision if multi is None else _both(injector.on_decision, multi.on_decision)
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
             sup.sample()
+            if multi:
+                multi.poll()
             for f in injector.crashed():
                 if f.restart:
                     s.restarts.append(restart(sup, monitor, f.drone, f.step, common, env, sim))
@@ -149,6 +160,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         if monitor is not None:
             monitor.close()
         stop = sup.stop_all(order=stop_order(sup))
+        if multi:
+            s.hosts = multi.close()
         domain_claim.close()
     s.teardown_seconds, s.teardown_sigkilled, s.shm_files_removed = stop.seconds, stop.killed, len(stop.shm_removed)
     s.processes = process_stats(sup)
@@ -166,6 +179,13 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     s.wall_seconds = time.monotonic() - t0
     (run_dir / "summary.json").write_text(json.dumps(s.to_dict(), indent=1))
     return s
+
+
+def _both(first, second):
+    def call(drone: int, step: int) -> None:
+        first(drone, step)
+        second(drone, step)
+    return call
 
 
 def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch: list[Child], say) -> None:

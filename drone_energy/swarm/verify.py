@@ -35,12 +35,16 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
     n = opts.drones
     d = draw(params, n, opts.seed, steps=steps)
     sim_rows = sim_result["per_drone"]
-    if opts.mode == "free":
-        # A decision after its step's deadline was not applied (the sim charged 0): the offline
-        # mission must do the same at those steps to be the same mission.
-        late = [set(r["straggler_steps"]) for r in sim_rows]
+    # A decision after its step's deadline was not applied (the sim charged 0): the offline mission must
+    # do the same at those steps to be the same mission. A step a drone reports predict-only (no reading
+    # in its belief: the reading never reached it, e.g. its link was down) is predict-only offline too.
+    late = [set(r["straggler_steps"]) for r in sim_rows]
+    with monitor.lock:
+        unheard = [{t for t, b in monitor.beliefs[i].items() if t < steps and math.isnan(b["reading"])}
+                   for i in range(n)]
+    if opts.mode == "free" or any(late) or any(unheard):
         costs, offline_actions = missions_with_late_steps(params, policy, d, late, channel=gauge_channel,
-                                                          silence_steps=opts.silence_steps)
+                                                          silence_steps=opts.silence_steps, unheard=unheard)
     else:
         costs, _, traj = simulate(params, policy, d, keep=True, channel=gauge_channel)
         offline_actions = traj.action
@@ -69,7 +73,7 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
             drone=i, cost=ros_cost, offline_cost=float(costs[i]), decisions_match=bool(offline_ok),
             replay_match=bool(replay_ok), cost_match=math.isclose(ros_cost, float(costs[i]), rel_tol=1e-12, abs_tol=1e-12),
             recharges=int(sim_rows[i]["recharges"]), stragglers=int(sim_rows[i]["stragglers"]),
-            decisions_received=len(b), failures=int(sim_rows[i]["failures"]),
+            decisions_received=len(b), failures=int(sim_rows[i]["failures"]), missed_steps=sorted(unheard[i]),
             baseline_cost=float(base[i]) if base is not None else None,
             other_baseline_costs=[float(c[i]) for c in others] or None)
         if not complete:
