@@ -128,8 +128,9 @@ class SwarmSummary:
 def _check_dict(v: Verification) -> dict[str, Any]:
     d = asdict(v)
     d["per_drone"] = [{k: x for k, x in asdict(r).items()
-                       if x is not None or k not in ("baseline_cost", "first_missing_step", "first_mismatch_step",
-                                                     "other_baseline_costs")}
+                       if (x is not None or k not in ("baseline_cost", "first_missing_step", "first_mismatch_step",
+                                                      "other_baseline_costs"))
+                       and (x or k != "missed_steps")}
                       for r in v.per_drone]
     if v.baseline is None:
         del d["baseline"]
@@ -171,6 +172,17 @@ def format_table(s: SwarmSummary) -> str:
             t.append(f"{label} {value:.1f} s")
     lines.append(f"{s.drones} drones, {s.belief_processes} belief process(es), {s.discovery} discovery, "
                  f"domain {s.domain_id}: " + ", ".join(t))
+    if s.hosts is not None:
+        h = s.hosts
+        lines.append(f"{h.hosts} hosts on {h.subnet} (ground {h.ground_address}, {h.transports})"
+                     + "".join(f"; host {e.host}'s link {f'lost {e.loss:.0%}' if e.loss else 'down'} for "
+                               f"{(e.up_at or e.down_at) - e.down_at:.1f} s from step {e.step}" for e in h.link_events))
+        if check is not None:
+            missed = {r.drone: r.missed_steps for r in check.per_drone if r.missed_steps}
+            if missed:
+                lines.append("steps taken predict-only (no reading): "
+                             + ", ".join(f"drone {i}: {_ranges(m)}" for i, m in list(missed.items())[:12])
+                             + (" ..." if len(missed) > 12 else ""))
     p = s.processes
     if p:
         lines.append(f"CPU {p.total_cpu_seconds:.1f} s in children (belief {p.belief_cpu_seconds:.1f} s), "
@@ -180,3 +192,14 @@ def format_table(s: SwarmSummary) -> str:
     for e in s.errors:
         lines.append(f"FAILED: {e}")
     return "\n".join(lines)
+
+
+def _ranges(steps: list[int]) -> str:
+    """[3, 4, 5, 9] -> '3-5, 9'."""
+    out: list[str] = []
+    for t in steps:
+        if out and out[-1].split("-")[-1] == str(t - 1):
+            out[-1] = f"{out[-1].split('-')[0]}-{t}"
+        else:
+            out.append(str(t))
+    return ", ".join(out)

@@ -1,0 +1,121 @@
+"""`drone-energy swarm --hosts`: one swarm over simulated hosts (network namespaces), radio faults, clean-up.
+
+Real processes on real rclpy over UDP on veth links; needs root and iproute2 (skipped otherwise, with the
+reason). The runner is a child process, so a test can SIGTERM it.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from drone_energy import bag
+from drone_energy.supervisor import pid_alive
+from drone_energy.swarm import hosts
+
+REASON = hosts.unavailable()
+pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
+
+CLI = [sys.executable, "-m", "drone_energy.cli", "swarm"]
+
+
+def _swarm(*args: str, timeout: float = 240) -> tuple[int, dict]:
+    proc = subprocess.run([*CLI, *args, "--json"], capture_output=True, text=True, timeout=timeout)
+    lines = proc.stdout.strip().splitlines()
+    assert lines, proc.stderr[-2000:]
+    return proc.returncode, json.loads(lines[-1])
+
+
+def _children(run: Path) -> dict[int, str]:
+    lines = (run / "logs" / "children.tsv").read_text().split("\n")
+    return {int(p): name for p, name in (line.split("\t") for line in lines if line)}
+
+
+def test_three_hosts_with_a_link_down_match_offline(tmp_path):
+    """Host 1's link goes down for 6 s: its drones miss those steps (predict-only, then the silence failsafe),
+    the sim charges them nothing, the drones on host 2 never notice; afterwards host 1's drones carry on."""
+    record, run, steps = tmp_path / "bag", tmp_path / "run", 40
+    code, s = _swarm("--drones", "6", "--hosts", "3", "--steps", str(steps), "--seed", "3", "--record-dir",
+                     str(record), "--run-dir", str(run), "--link-down", "1:3:6")
+    assert code == 0, s["errors"]
+    assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
+    h = s["hosts"]
+    assert h["hosts"] == 3 and h["drone_host"] == [1, 2, 1, 2, 1, 2] and h["transports"] == "UDPv4"
+    assert s["discovery_server"].startswith(h["ground_address"] + ":")
+    [event] = h["link_events"]
+    assert event["host"] == 1 and event["up_at"] - event["down_at"] >= 6.0
+    sim = json.loads((run / "sim_result.json").read_text())["per_drone"]
+    for r in s["per_drone"]:
+        assert r["cost_match"] and r["replay_match"] and r["decisions_received"] == steps
+        if h["drone_host"][r["drone"]] == 2:
+            assert "missed_steps" not in r and r["stragglers"] == 0  # the other host is unaffected
+        else:
+            missed = r["missed_steps"]
+            # A run of consecutive silent steps, long enough for the silence failsafe (5 by default) ...
+            assert len(missed) >= 5 and missed == list(range(missed[0], missed[0] + len(missed)))
+            # ... that the sim waited for in vain (a step a drone heard nothing of, it decided only after
+            # the sim had moved on), and the drone decided the steps after it on time again.
+            assert set(missed) <= set(sim[r["drone"]]["straggler_steps"]) and missed[-1] < steps - 2
+    for i in (0, 2, 4):
+        assert sim[i]["straggler_steps"][-1] < steps - 2
+        log = (run / "logs" / f"belief_{i}.log").read_text()
+        assert "failsafe ON" in log and "failsafe OFF" in log  # the silence failsafe, and its end on a reading
+    # Every packet between the hosts went over the veths: a link down stopped it (the missed steps above),
+    # and the drone hosts' links carried the readings and decisions.
+    assert all(c["tx_bytes"] > 10_000 and c["rx_bytes"] > 10_000 for c in h["link_bytes"])
+    # The recorder on the ground host has every drone's whole mission, the late decisions among them.
+    counts = bag.BagReader(record).count()
+    assert all(counts[f"/drone_{i}/belief"] >= steps and counts[f"/drone_{i}/true_level"] == steps for i in range(6))
+    assert all(c["returncode"] == 0 for c in s["processes"]["children"]) and s["teardown_sigkilled"] == []
+    assert not any(pid_alive(p) for p in _children(run))
+    assert set(h["namespaces_removed"]) and not set(h["namespaces_removed"]) & set(hosts.run_namespaces())
+
+
+def test_packet_loss_on_a_host_matches_offline(tmp_path):
+    """40 % of host 1's packets dropped for 5 s: lost readings are predict-only steps, late decisions charge 0."""
+    code, s = _swarm("--drones", "4", "--hosts", "3", "--steps", "40", "--seed", "4", "--no-record",
+                     "--run-dir", str(tmp_path / "run"), "--link-loss", "1:2:5:40")
+    assert code == 0, s["errors"]
+    assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
+    assert s["hosts"]["link_events"][0]["loss"] == 0.4
+    assert all(r["stragglers"] == 0 for r in s["per_drone"] if s["hosts"]["drone_host"][r["drone"]] == 2)
+
+
+def test_sigterm_removes_the_hosts(tmp_path):
+    run = tmp_path / "run"
+    proc = subprocess.Popen([*CLI, "--drones", "2", "--hosts", "3", "--steps", "400", "--no-record", "--run-dir",
+                             str(run), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        # The mission has started once the sim runs; then the namespaces and every child are up.
+        while not (run / "logs" / "sim_node.log").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else ""
+            time.sleep(0.05)
+        ours = [n for n in hosts.run_namespaces() if n.startswith(f"{hosts.NS_PREFIX}{proc.pid}-")]
+        assert len(ours) == 4  # air + 3 hosts
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    s = json.loads(out.strip().splitlines()[-1])
+    assert s["interrupted"].startswith("terminated")
+    assert sorted(s["hosts"]["namespaces_removed"]) == sorted(ours)
+    assert not set(ours) & set(hosts.run_namespaces())
+    assert not any(pid_alive(p) for p in _children(run))
+
+
+def test_hosts_refuses_localhost_discovery_and_too_few_processes():
+    proc = subprocess.run([*CLI, "--drones", "2", "--hosts", "4", "--no-record"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode != 0 and "3 drone hosts but only 2 belief process(es)" in proc.stderr
+    proc = subprocess.run([*CLI, "--drones", "4", "--hosts", "3", "--discovery", "localhost", "--no-record"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0 and "discovery server" in proc.stderr
