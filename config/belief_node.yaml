@@ -43,3 +43,7 @@
     ocv_margin: 0.1
     # seconds between /diagnostics messages [changeable at run time]
     diagnostics_period: 1.0
+    # share charging pads through charger_node: ask for a pad when the policy wants a charge, wait, charge, release
+    pad_client: false
+    # pad client: seconds a queued drone waits for the charger's answer before its fallback (land, keep asking)
+    pad_timeout: 5.0

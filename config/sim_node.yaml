@@ -39,3 +39,5 @@
     ocv_percent: [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0, 95.0, 100.0]
     # open-circuit-voltage curve: volts per cell
     ocv_cell_voltage: [3.27, 3.61, 3.69, 3.71, 3.73, 3.75, 3.77, 3.79, 3.8, 3.82, 3.84, 3.85, 3.87, 3.91, 3.95, 3.98, 4.02, 4.08, 4.11, 4.15, 4.2]
+    # shared pads: batteries follow each drone's pad_mode (on a pad +r per step, no consumption; queued: hover or none)
+    pads: false

@@ -3,8 +3,14 @@
 `belief` and `true_level` are std_msgs/Float64MultiArray with one dimension
 whose label lists the fields, so any tool can parse them by name:
 
-    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe|risk_critical|risk_failure
+    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe|risk_critical|risk_failure|
+                 pad_mode|bought
     true_level:  step|level|reading|cost
+
+`pad_mode` and `bought` are NaN unless the node is a pad client (docs/guide/pads.md): what the drone
+does this step (pads.client: 0 fly, 1 hover in the queue, 2 wait on the ground, 3 charge on a pad,
+4 take off) and the charge bought this step (K + c a is paid then); `charge` is then what is added
+this step.
 
 These layouts are a published interface (docs/guide/runtime.md): append new
 fields at the end, never reorder. `msg_adapters.runtime` builds the ROS
@@ -18,7 +24,7 @@ from collections.abc import Sequence
 from typing import Any
 
 BELIEF_FIELDS = ("step", "mean", "variance", "charge", "accepted", "reading", "missed_in_a_row", "failsafe",
-                 "risk_critical", "risk_failure")
+                 "risk_critical", "risk_failure", "pad_mode", "bought")
 #: Fields every belief message has: those recorded before the risk fields were appended have only these.
 BELIEF_REQUIRED = 8
 TRUE_LEVEL_FIELDS = ("step", "level", "reading", "cost")

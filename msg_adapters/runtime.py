@@ -3,7 +3,7 @@
 `belief` and `true_level` are std_msgs/Float64MultiArray with one dimension
 whose label lists the fields, so any tool can parse them by name:
 
-    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe
+    belief:      step|mean|variance|charge|accepted|reading|missed_in_a_row|failsafe|... (drone_energy.layouts)
     true_level:  step|level|reading|cost
 
 These layouts are a published interface (docs/guide/runtime.md): append new
@@ -39,8 +39,11 @@ def _pack(fields: tuple[str, ...], values: Sequence[float]) -> Float64MultiArray
 def belief_msg(decision, risk_critical: float = math.nan, risk_failure: float = math.nan) -> Float64MultiArray:
     """An onboard.Decision as the `belief` topic's message, with the step's risk (risk.step_risk_one)."""
     d = decision
+    # a pad client's decision (pads.onboard.PadDecision) says what the drone does and what it bought
+    kind, bought = getattr(d, "kind", math.nan), getattr(d, "bought", math.nan)
     return _pack(BELIEF_FIELDS, (d.step, d.mean, d.var, d.charge, 1.0 if d.accepted else 0.0,
-                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0, risk_critical, risk_failure))
+                                 d.reading, d.missed_in_a_row, 1.0 if d.failsafe else 0.0, risk_critical, risk_failure,
+                                 kind, bought))
 
 
 def true_level_msg(step: int, level: float, reading: float, cost: float) -> Float64MultiArray:

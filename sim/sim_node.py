@@ -46,6 +46,8 @@ from drone_energy.nodes.recipe import (
     run_node,
     show_readonly,
 )
+from drone_energy.pads.client import FLY_STEP, STEP_KINDS, PadMission, PadStep
+from drone_energy.pads.params import load_pads
 from msg_adapters.battery import (
     DEFAULT_CELLS,
     DEFAULT_OCV_CELL_VOLTAGE,
@@ -83,6 +85,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("ocv_cells", DEFAULT_CELLS, "cells in series of the simulated pack (voltage field)", at_least(1)),
     Param("ocv_percent", list(DEFAULT_OCV_PERCENT), "open-circuit-voltage curve: charge points (%)"),
     Param("ocv_cell_voltage", list(DEFAULT_OCV_CELL_VOLTAGE), "open-circuit-voltage curve: volts per cell"),
+    Param("pads", False, "shared pads: batteries follow each drone's pad_mode (on a pad +r per step, no consumption; "
+          "queued: hover or none)"),
 )
 
 
@@ -95,7 +99,13 @@ class SimNode(Node):
         self.n = p["drones"]
         steps = p["steps"] or self.params.horizon
         self.seed = p["seed"]
-        self.plant = Plant(self.params, draw(self.params, self.n, self.seed, steps=steps))
+        draws = draw(self.params, self.n, self.seed, steps=steps)
+        # pads: the drones' belief messages say what each does (pad_mode, bought); the pad semantics are the
+        # offline simulator's (pads.client.PadPlant)
+        self.pads = p["pads"]
+        self.plant = PadMission(self.params, load_pads(p["config"]), draws) if self.pads else Plant(self.params, draws)
+        self.kinds = np.zeros(self.n, dtype=np.int8)
+        self.bought = np.zeros(self.n)
         self.mode = p["mode"]
         self.ocv = OcvCurve(p["ocv_cells"], tuple(p["ocv_percent"]), tuple(p["ocv_cell_voltage"]))
         self.period_ns = int(round(p["step_period"] * 1e9))
@@ -225,6 +235,8 @@ class SimNode(Node):
         stamp = self.start_ns + t * self.period_ns
         self.readings = fraction_to_percent(fraction)
         self.charges = np.full(self.n, np.nan)
+        self.kinds = np.full(self.n, FLY_STEP, dtype=np.int8)
+        self.bought = np.zeros(self.n)
         self.messages = []
         for i in range(self.n):
             msg = BatteryState()
@@ -251,6 +263,14 @@ class SimNode(Node):
             return
         charge = float(b["charge"])
         self.charges[i] = charge if math.isfinite(charge) and charge >= 0 else 0.0
+        if self.pads:
+            kind, bought = b.get("pad_mode", math.nan), b.get("bought", math.nan)
+            if not (math.isfinite(kind) and int(kind) == kind and 0 <= kind < len(STEP_KINDS)):
+                self.get_logger().warning(f"{self.names[i]}: step {step} has no pad_mode (is it a pad client?): "
+                                          "taken as flying")
+                kind = FLY_STEP
+            self.kinds[i] = int(kind)
+            self.bought[i] = bought if math.isfinite(bought) and bought > 0 else 0.0
         if self.mode == "lockstep" and not np.isnan(self.charges).any():
             self._advance()
 
@@ -268,7 +288,11 @@ class SimNode(Node):
             self.get_logger().warning(f"step {t}: no decision from {names}; they charge 0 this step")
         a = np.where(missing, 0.0, self.charges)
         level = self.plant.x.copy()
-        cost, _ = self.plant.apply(a)
+        if self.pads:  # a missing decision flies and charges nothing
+            cost, _ = self.plant.apply_step(PadStep(a, np.where(missing, FLY_STEP, self.kinds).astype(np.int8),
+                                                    np.where(missing, 0.0, self.bought)))
+        else:
+            cost, _ = self.plant.apply(a)
         for i, pub in enumerate(self.truth_pubs):
             pub.publish(true_level_msg(t, level[i], self.readings[i], cost[i]))
         if self.plant.done:
@@ -309,6 +333,9 @@ class SimNode(Node):
              "late_decisions": int(self.late[i])}
             for i, ns in enumerate(self.names)
         ]
+        if self.pads:
+            for i, row in enumerate(drones):
+                row.update(wait_steps=int(p.wait_steps[i]), pad_steps=int(p.pad_steps[i]))
         self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,
                        "model_hash": self.params.hash(), "mean_discounted_cost": float(p.discounted.mean()),
                        "per_drone": drones}

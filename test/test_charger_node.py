@@ -21,7 +21,7 @@ def test_grants_revokes_on_silence_and_on_a_pad_out_of_service(procs, probe):
     probe.wait(lambda: pub.get_subscription_count() > 0 and len(status) > 0, timeout=30, what="charger_node up")
 
     def seen(kind, drone):
-        return [e for e in map(parse_event, events) if e[0] == kind and e[1] == drone]
+        return [e for e in map(parse_event, events) if e.kind == kind and e.drone == drone]
 
     last_beat = [0.0]
 
@@ -36,12 +36,12 @@ def test_grants_revokes_on_silence_and_on_a_pad_out_of_service(procs, probe):
 
     pub.publish(request_msg("request", "d0", 22.0, 2.0))
     probe.wait(lambda: seen("grant", "d0"), what="d0 granted pad 0")
-    assert seen("grant", "d0")[0][2] == 0
+    assert seen("grant", "d0")[0].pad == 0
     pub.publish(request_msg("request", "d1", 30.0, 2.0))
     beat = beating("d1")
     # d0 now goes silent (it died on the pad): after the 1 s lease, its pad goes to d1
     probe.wait(lambda: beat() or seen("grant", "d1"), what="d1 granted after d0's lease expired")
-    assert seen("revoke", "d0")[0][3] == "lease expired"
+    assert seen("revoke", "d0")[0].reason == "lease expired"
 
     client = probe.node.create_client(SetBool, "/pads/pad_0/set_in_service")
     assert client.wait_for_service(timeout_sec=20)
@@ -49,7 +49,7 @@ def test_grants_revokes_on_silence_and_on_a_pad_out_of_service(procs, probe):
     probe.wait(lambda: beat() or future.done(), what="pad 0 taken out of service")
     assert future.result().success
     probe.wait(lambda: beat() or seen("revoke", "d1"), what="d1 revoked")
-    assert seen("revoke", "d1")[0][3] == "out of service"
+    assert seen("revoke", "d1")[0].reason == "out of service"
     probe.wait(lambda: beat() or any(s.name == "pad_0" and s.level == DiagnosticStatus.ERROR
                                      for a in status[-3:] for s in a.status), what="status: pad 0 out of service")
     future = client.call_async(SetBool.Request(data=True))
@@ -58,7 +58,7 @@ def test_grants_revokes_on_silence_and_on_a_pad_out_of_service(procs, probe):
     bad = DiagnosticStatus(name="hello", hardware_id="d9")
     pub.publish(bad)
     probe.wait(lambda: beat() or seen("rejected", "d9"), what="a malformed message rejected")
-    assert "unknown verb" in seen("rejected", "d9")[0][3]
+    assert "unknown verb" in seen("rejected", "d9")[0].reason
     pub.publish(request_msg("release", "d1"))
     probe.wait(lambda: any(s.name == "pad_0" and s.message == "free" for s in status[-1].status),
                what="pad 0 free after the release")

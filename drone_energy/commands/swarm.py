@@ -37,6 +37,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--restart-drone", action="append", default=[], metavar="I@STEP",
                    help="fault injection: SIGKILL drone I after STEP and restart it from its last belief")
     p.add_argument("--kill-recorder-at", type=int, metavar="STEP", help="fault injection: SIGKILL the recorder after STEP")
+    p.add_argument("--pads", type=int, default=0, metavar="C",
+                   help="share C charging pads through a charger_node (docs/guide/pads.md; default 0: instant charging)")
+    p.add_argument("--charge-rate", type=float, metavar="R", help="with --pads: %% per step on a pad (default: the "
+                   "config's pads.charge_rate)")
+    p.add_argument("--wait-mode", choices=("air", "ground"), help="with --pads: queued drones hover (air) or land "
+                   "(ground) (default: the config's)")
+    p.add_argument("--allocator", choices=("fifo", "priority"), default="fifo",
+                   help="with --pads: first come first served, or the highest risk of falling below x_safe first")
+    p.add_argument("--pad-timeout", type=float, default=30.0, metavar="S",
+                   help="with --pads: seconds a queued drone waits for the charger's answer before it lands (default 30)")
+    p.add_argument("--kill-charger-at", type=int, metavar="STEP",
+                   help="fault injection (with --pads): SIGKILL the charger_node after STEP")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -53,6 +65,8 @@ def _faults(args: argparse.Namespace):
         out.append(Fault(drone, step, restart=restart))
     if args.kill_recorder_at is not None:
         out.append(Fault(0, args.kill_recorder_at, target="recorder"))
+    if args.kill_charger_at is not None:
+        out.append(Fault(0, args.kill_charger_at, target="charger"))
     return out
 
 
@@ -67,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         drones=args.drones, policy=args.policy, seed=args.seed, steps=args.steps, mode=args.mode, rate=args.rate,
         group=args.group, discovery=args.discovery, record_dir=record, config=args.config, timeout=args.timeout,
         step_timeout=args.step_timeout, run_dir=args.run_dir, baseline=(args.baseline or [None])[0],
-        other_baselines=args.baseline[1:], faults=_faults(args),
+        other_baselines=args.baseline[1:], faults=_faults(args), pads=args.pads, charge_rate=args.charge_rate,
+        wait_mode=args.wait_mode, allocator=args.allocator, pad_timeout=args.pad_timeout,
         progress=None if args.json else (lambda msg: print(f"swarm: {msg}", file=sys.stderr, flush=True)),
     )
     with terminate_raises():

@@ -88,6 +88,8 @@ class WaitingBeliefNode(BeliefNode):
 
 def restore(node: BeliefNode, step: int, mean: float, var: float, charge: float) -> None:
     """Continue from the belief after step-1; the next reading must be for `step`."""
+    if node.pad is not None:
+        raise DroneEnergyError("--restore: a pad client cannot resume (its pad state is not in the belief message)")
     if node.steps.start_ns is None:
         raise DroneEnergyError("--restore needs the mission's start stamp: -p mission_start:=SECONDS")
     node.controller.restore(step, mean, var, charge)

@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger
 
 from drone_energy.config import load_file
 from drone_energy.nodes.belief_status import Throttle, Window, verdict
+from drone_energy.nodes.pad_link import PadLink
 from drone_energy.nodes.recipe import (
     Param,
     at_least,
@@ -36,6 +37,8 @@ from drone_energy.nodes.recipe import (
     show_readonly,
 )
 from drone_energy.onboard import Decision, DroneController
+from drone_energy.pads.onboard import PadController
+from drone_energy.pads.params import load_pads
 from drone_energy.policies import FailsafePolicy, StaticPolicy, TablePolicy, policy_from_spec
 from drone_energy.risk import step_risk_one
 from drone_energy.solver import solve_stationary
@@ -92,6 +95,10 @@ PARAMETERS: tuple[Param, ...] = (
     Param("ocv_margin", 0.1, "volts per cell beyond the curve's ends still accepted (clamped to 0 or 100 %)",
           non_negative),
     Param("diagnostics_period", 1.0, "seconds between /diagnostics messages", at_least(0.05), dynamic=True),
+    Param("pad_client", False, "share charging pads through charger_node (docs/guide/pads.md): ask for a pad when the "
+          "policy wants a charge, wait, charge at the config's pads.charge_rate, release; needs a threshold policy"),
+    Param("pad_timeout", 5.0, "pad client: seconds a queued drone waits for the charger's answer before its fallback "
+          "(land on the waiting spot, keep asking)", positive),
 )
 
 #: Rejection reasons counted in /diagnostics (`rejected_<reason>`): the reading's content, its stamp, the node.
@@ -123,8 +130,14 @@ class BeliefNode(Node):
         self.idle_after_horizon = p["after_horizon"] == "idle"
         self.stationary = TablePolicy.from_solution(solve_stationary(params), name="stationary") \
             if p["after_horizon"] == "stationary" else None
-        self.controller = DroneController(params, self.policy, silence_steps=p["silence_steps"], keep=False,
-                                          after_horizon=self._after_horizon(self.policy))
+        self.pad: PadLink | None = None
+        if p["pad_client"]:
+            # the pad client's belief and policy (pads/onboard.py); `after_horizon` does not apply: a table
+            # goes on with its last row, as in the offline simulator
+            self.controller = PadController(params, load_pads(p["config"]), self.policy, p["silence_steps"])
+        else:
+            self.controller = DroneController(params, self.policy, silence_steps=p["silence_steps"], keep=False,
+                                              after_horizon=self._after_horizon(self.policy))
         self.ocv = OcvCurve(p["ocv_cells"], tuple(p["ocv_percent"]), tuple(p["ocv_cell_voltage"]), p["ocv_margin"])
         period = p["step_period"]
         self.period_ns = int(round(period * 1e9))
@@ -159,6 +172,8 @@ class BeliefNode(Node):
         # max_catchup_steps per wake-up at that pace, not in a busy loop.
         self.watchdog_min_wait_ns = int(round(min(0.05, period / 4) * 1e9))
         self.diag_timer = self.create_timer(p["diagnostics_period"], self.publish_diagnostics, clock=steady)
+        if p["pad_client"]:
+            self.pad = PadLink(self, self.controller, p["pad_timeout"], self._publish_late, steady)
         # use_sim_time switched, sim time restarted, a jump of more than JUMP_STEPS steps: deadlines restart from now.
         self._jump = self.get_clock().create_jump_callback(
             JumpThreshold(min_forward=Duration(nanoseconds=JUMP_STEPS * self.period_ns),
@@ -275,6 +290,9 @@ class BeliefNode(Node):
         if self.idle_after_horizon and self._idle():
             self.after_horizon_readings += 1
             return []
+        if self.pad is not None and self.pad.busy:
+            self.extra += 1  # the step waits for the charger's answer (at most pad_timeout)
+            return []
         r = read_battery_state(msg, self.ocv, now_ns)
         step, why = self.steps.place(r.stamp_ns, now_ns, self.controller.step)
         if self.steps.resyncs != self.resyncs_seen:
@@ -294,7 +312,9 @@ class BeliefNode(Node):
         while self.controller.step < step:
             self.missed_steps += 1
             self.last_reason = None
-            out.append(self.controller.decide(None))
+            out.append(self._decide(None))
+            if out[-1] is None:  # waits for the charger: this reading is not used
+                return out[:-1]
         self.last_reason = reason
         self.unhealthy = reason == "unhealthy"
         if reason is not None:
@@ -302,8 +322,19 @@ class BeliefNode(Node):
         else:
             self.accepted += 1
             self.window.accepted += 1
-        out.append(self.controller.decide(r.percent, failsafe=self.unhealthy))
-        return out
+        out.append(self._decide(r.percent, failsafe=self.unhealthy))
+        return [d for d in out if d is not None]
+
+    def _decide(self, reading: float | None, failsafe: bool = False) -> Decision | None:
+        """The step's decision; None when the pad client waits for the charger (published by _publish_late)."""
+        if self.pad is not None:
+            return self.pad.step(reading, failsafe)
+        return self.controller.decide(reading, failsafe=failsafe)
+
+    def _publish_late(self, d: Decision) -> None:
+        """A pad client's decision once the charger answered (or the fallback): published, watchdog re-armed."""
+        self.publish_decision(d)
+        self._arm_watchdog(self.get_clock().now().nanoseconds)
 
     def publish_decision(self, d: Decision) -> None:
         self.last = d
@@ -339,9 +370,13 @@ class BeliefNode(Node):
                     f"the step deadline; took {self.max_catchup} predict-only steps at once (max_catchup_steps), "
                     "the next reading takes the next step")
                 break
+            if self.pad is not None and self.pad.busy:
+                break
             self.missed_steps += 1
             self.last_reason = None
-            self.publish_decision(self.controller.decide(None))
+            d = self._decide(None)
+            if d is not None:
+                self.publish_decision(d)
         self._arm_watchdog(now)
 
     def on_clock_jump(self, jump) -> None:
@@ -358,6 +393,8 @@ class BeliefNode(Node):
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         was = self.controller.step
+        if self.pad is not None:
+            self.pad.reset()
         self.controller.reset()
         self.steps.reset()
         self._reset_counters()
@@ -376,6 +413,9 @@ class BeliefNode(Node):
                                      "missed_steps": self.missed_steps, "resyncs": self.steps.resyncs,
                                      "after_horizon_readings": self.after_horizon_readings}
         values.update({f"rejected_{k}": v for k, v in self.rejected.items()})
+        if self.pad is not None:
+            values.update({"pad_mode": ("fly", "queued", "on_pad")[self.controller.mode],
+                           **{f"pad_{k}": v for k, v in self.pad.counts.items()}})
         if self.steps.offset_ns is not None:
             values["stamp_offset"] = self.steps.offset_ns / 1e9  # node clock - stamp of a prompt reading (s)
         if d is not None:

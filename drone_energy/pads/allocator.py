@@ -140,7 +140,8 @@ class PadAllocator:
             self._pads[k].holder, self._pads[k].request = None, None
         return k
 
-    def set_in_service(self, pad: int, in_service: bool, now: float) -> list[Event]:
+    def set_in_service(self, pad: int, in_service: bool, now: float, grant: bool = True) -> list[Event]:
+        """Take pad `pad` out of service (its holder is revoked and queued again) or back; `grant`: as `tick`."""
         if not 0 <= pad < self.pads:
             raise ValueError(f"no pad {pad} (pads 0..{self.pads - 1})")
         p = self._pads[pad]
@@ -153,7 +154,7 @@ class PadAllocator:
             req.seen = now
             self._queue[drone] = req
             events.append(Event("revoke", drone, pad, "out of service"))
-        return events + self.tick(now)
+        return events + self.tick(now, grant)
 
     # ------------------------------------------------------------------ the clock
 

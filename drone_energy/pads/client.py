@@ -187,3 +187,37 @@ class PadPlant:
         self.x = next_level(self.x, s.charge, d)
         self.weight *= p.discount
         return cost, z
+
+
+class PadMission:
+    """A pads mission on `evaluate.draw` draws with `evaluate.Plant`'s interface (t, steps, done, x,
+    reading, the cost counters): sim_node runs it with `pads: true`, applying each step the drones' `PadStep`."""
+
+    def __init__(self, p: ModelParams, pp: PadParams, d) -> None:
+        self.d = d
+        self.plant = PadPlant(p, pp, d.x0)
+        self.t, self.steps = 0, d.consumption.shape[1]
+        n = d.x0.shape[0]
+        self.recharges = np.zeros(n, dtype=np.int64)  # charges bought
+        self.wait_steps = np.zeros(n, dtype=np.int64)
+        self.pad_steps = np.zeros(n, dtype=np.int64)
+
+    done = property(lambda self: self.t >= self.steps)
+
+    def __getattr__(self, name: str):
+        if name in ("x", "discounted", "undiscounted", "failures", "critical"):
+            return getattr(self.plant, name)
+        raise AttributeError(name)
+
+    def reading(self) -> np.ndarray:
+        return self.plant.x + self.d.noise[:, self.t]
+
+    def apply_step(self, s: PadStep) -> tuple[np.ndarray, np.ndarray]:
+        if self.done:
+            raise RuntimeError(f"the mission has only {self.steps} steps")
+        cost, z = self.plant.apply(s, self.d.consumption[:, self.t])
+        self.recharges += s.bought > 0
+        self.wait_steps += s.waiting
+        self.pad_steps += s.on_pad
+        self.t += 1
+        return cost, z

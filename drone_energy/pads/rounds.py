@@ -10,8 +10,9 @@ the allocator's timeouts apply, every free pad in service goes to the queue in
 `queue_order` (FIFO by the step of the first request, or priority), every queued drone
 hears `grant` (the pad) or `queued`, and the `release`s tagged t are applied - after the
 grants, since a drone taking off at step t holds its pad through step t. A `release` for
-a round already closed (a grant declined, a one-step charge) is applied at once. Messages
-for later steps wait in the inbox until their round opens.
+a round already closed (a grant declined, a one-step charge) is applied at once; a
+`request` repeated for a closed round (the drone missed our answer) gets the answer again.
+Messages for later steps wait in the inbox until their round opens; duplicates count once.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from dataclasses import dataclass, field
 from drone_energy.pads.allocator import Event, PadAllocator
 
 ROUND_VERBS = ("request", "alive", "none")
+#: Where drones (in their namespaces) reach a charger_node in the root namespace (msg_adapters/pads.py).
+REQUEST_TOPIC, GRANT_TOPIC = "/pads/request", "/pads/grant"
 
 
 @dataclass
@@ -45,6 +48,7 @@ class LockstepRounds:
     _opened: float | None = field(default=None, repr=False)
     _absent: set[str] = field(default_factory=set, repr=False)
     _known: set[str] = field(default_factory=set, repr=False)
+    _answers: dict[str, Event] = field(default_factory=dict, repr=False)  # each drone's last grant / queued
 
     def __post_init__(self) -> None:
         if isinstance(self.drones, bool) or not isinstance(self.drones, int) or self.drones < 1:
@@ -61,6 +65,9 @@ class LockstepRounds:
         if self.step is None:
             self.step, self._opened = step, now
         if step < self.step:  # a round already closed
+            last = self._answers.get(drone)
+            if verb == "request" and last is not None and last.step == step:
+                return [last]  # a repeat: our answer was lost, send it again
             if verb == "release":
                 self.allocator.release(drone)
             elif verb == "request":  # a late request (its round timed out): queued, granted next round
@@ -108,6 +115,7 @@ class LockstepRounds:
         events = [Event(e.kind, e.drone, e.pad, e.reason, t) for e in a.tick(now)]
         granted = {e.drone for e in events if e.kind == "grant"}
         events += [Event("queued", d, -1, "", t) for d in sorted(queued - granted) if d in a.queue]
+        self._answers.update({e.drone: e for e in events if e.kind in ("grant", "queued")})
         for r in reports:
             if r.verb == "release":
                 a.release(r.drone)

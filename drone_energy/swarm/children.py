@@ -77,11 +77,22 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
          "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX,
          # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers.
          "extra_subscribers": 1 + (1 if opts.record_dir else 0)}
+    if opts.pads:
+        p["pads"] = True
     if opts.mode == "lockstep":
         p["start_stamp"] = START_STAMP
     else:
         p["rate"] = opts.rate
     return sup.start("sim_node", [sys.executable, "-m", "sim.sim_node", *ros_args(p)], env=env)
+
+
+def start_charger(sup: Supervisor, opts: SwarmOptions, env: dict) -> Child:
+    """charger_node in lockstep rounds of the swarm's drones (docs/guide/pads.md)."""
+    # Leases and requests outlive any lockstep step: a drone is only taken for dead when the sim gives up on it.
+    p = {"pads": opts.pads, "allocator": opts.allocator, "drones": opts.drones, "config": opts.config or "''",
+         "lease_timeout": opts.step_timeout, "request_timeout": opts.step_timeout, "round_timeout": opts.step_timeout,
+         "tick_period": 0.05}
+    return sup.start("charger_node", [sys.executable, "-m", "drone_energy.nodes.charger_node", *ros_args(p)], env=env)
 
 
 @dataclass

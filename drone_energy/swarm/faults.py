@@ -14,14 +14,15 @@ from drone_energy.swarm.options import Fault
 
 class FaultInjector:
     """A drone's process kills itself after publishing the fault's step (belief_group --crash-after);
-    the recorder is SIGKILLed the moment drone 0's decision for the step arrives (`on_decision`)."""
+    the recorder (or the charger_node) is SIGKILLed the moment drone 0's decision for the step arrives
+    (`on_decision`)."""
 
     def __init__(self, faults: list[Fault], drone_child: dict[int, Child], recorder: Child | None,
-                 say: Callable[[str], None]) -> None:
+                 say: Callable[[str], None], charger: Child | None = None) -> None:
         self.drone_faults = [f for f in faults if f.target == "drone"]
-        self.recorder_faults = [f for f in faults if f.target == "recorder"]
+        self.recorder_faults = [f for f in faults if f.target in ("recorder", "charger")]
         self.drone_child = drone_child
-        self.recorder = recorder
+        self.victims = {"recorder": recorder, "charger": charger}
         self.say = say
         self.lock = threading.Lock()
         self.killed: list[Child] = []
@@ -29,12 +30,13 @@ class FaultInjector:
     def on_decision(self, drone: int, step: int) -> None:
         with self.lock:
             for f in list(self.recorder_faults):
-                if drone == 0 and step >= f.step and self.recorder is not None:
+                victim = self.victims[f.target]
+                if drone == 0 and step >= f.step and victim is not None:
                     self.recorder_faults.remove(f)
                     with contextlib.suppress(ProcessLookupError):
-                        os.kill(self.recorder.pid, signal.SIGKILL)
-                    self.killed.append(self.recorder)
-                    self.say(f"fault: recorder SIGKILLed after drone 0 decided step {step}")
+                        os.kill(victim.pid, signal.SIGKILL)
+                    self.killed.append(victim)
+                    self.say(f"fault: {victim.name} SIGKILLed after drone 0 decided step {step}")
 
     def crashed(self) -> list[Fault]:
         """Drone faults whose process has died since the last call."""

@@ -93,11 +93,17 @@ class MonitorNode(Node):
             self.send(["first_reading", time.monotonic()])
 
     def missing_endpoints(self) -> list[str]:
-        """Drones whose topics lack publishers or subscribers: want[topic] = (min publishers, min subscribers)."""
+        """Drones whose topics lack publishers or subscribers: want[topic] = (min publishers, min subscribers);
+        an absolute topic (leading /) is counted once, for the whole swarm."""
         out = []
+        for topic, (pubs, subs) in self.want.items():  # an absolute topic is the swarm's (the charger's /pads/*)
+            if topic.startswith("/") and (self.count_publishers(topic) < pubs or self.count_subscribers(topic) < subs):
+                out.append(topic)
         for i in range(self.n):
             ns = f"{PREFIX}{i}"
             for topic, (pubs, subs) in self.want.items():
+                if topic.startswith("/"):
+                    continue
                 if self.count_publishers(f"{ns}/{topic}") < pubs or self.count_subscribers(f"{ns}/{topic}") < subs:
                     out.append(f"{ns}/{topic}")
             # The graph lists a publisher before our reader has matched it; a belief sent in between is lost to us.

@@ -24,7 +24,7 @@ class Fault:
     drone: int
     step: int
     restart: bool = False  # start it again from its last published belief
-    target: str = "drone"  # or "recorder" (SIGKILL the recorder at that step)
+    target: str = "drone"  # or "recorder" / "charger" (SIGKILL that process at that step)
 
 
 @dataclass
@@ -47,6 +47,12 @@ class SwarmOptions:
     other_baselines: list[str] = field(default_factory=list)  # more such policies, in further columns
     faults: list[Fault] = field(default_factory=list)
     progress: Callable[[str], None] | None = None
+    # shared charging pads (docs/guide/pads.md): C pads and a charger_node; 0: no pads (instant charging)
+    pads: int = 0
+    charge_rate: float | None = None  # r, % per step (None: the config's pads.charge_rate)
+    wait_mode: str | None = None  # air or ground (None: the config's)
+    allocator: str = "fifo"  # fifo or priority
+    pad_timeout: float = 30.0  # a queued drone's wait for the charger's answer before its fallback (land)
 
 
 def groups(n: int, size: int) -> list[tuple[int, int]]:
@@ -55,8 +61,8 @@ def groups(n: int, size: int) -> list[tuple[int, int]]:
 
 
 def participants(opts: SwarmOptions) -> int:
-    """DDS participants of a run: belief processes, sim, recorder, monitor."""
-    return len(groups(opts.drones, opts.group)) + 2 + (1 if opts.record_dir else 0)
+    """DDS participants of a run: belief processes, sim, recorder, monitor, charger."""
+    return len(groups(opts.drones, opts.group)) + 2 + (1 if opts.record_dir else 0) + (1 if opts.pads else 0)
 
 
 def use_server(opts: SwarmOptions) -> bool:
@@ -79,7 +85,20 @@ def validate(opts: SwarmOptions) -> None:
             not Path(opts.record_dir).is_dir() or any(Path(opts.record_dir).iterdir())):
         raise ConfigError(f"--record-dir {opts.record_dir}: exists and is not an empty directory (bags are never overwritten)")
     for f in opts.faults:
+        if f.target == "charger" and not opts.pads:
+            raise ConfigError("--kill-charger-at needs --pads")
         if f.target == "drone" and not 0 <= f.drone < opts.drones:
             raise ConfigError(f"fault: drone {f.drone} out of range 0..{opts.drones - 1}")
         if f.restart and (opts.group != 1 or opts.mode != "lockstep"):
             raise ConfigError("a restart needs one process per drone (--group 1) and lockstep mode")
+        if f.restart and opts.pads:
+            raise ConfigError("--pads: a restarted drone cannot resume its pad client's state (no --restart-drone)")
+    if opts.pads:
+        if isinstance(opts.pads, bool) or opts.pads < 1:
+            raise ConfigError(f"--pads must be >= 1 (got {opts.pads})")
+        if opts.mode != "lockstep":
+            raise ConfigError("--pads runs in lockstep mode only (the grants are made in step rounds)")
+        if opts.allocator not in ("fifo", "priority"):
+            raise ConfigError(f"--allocator must be fifo or priority (got {opts.allocator!r})")
+        if opts.baseline:
+            raise ConfigError("--pads: --baseline is not supported (the offline reference is the pads simulator)")

@@ -40,6 +40,29 @@ class BaselineResult:
 
 
 @dataclass
+class PadCheck:
+    """Shared pads (`--pads`): the mission's pad use against the offline pads simulator's."""
+
+    pads: int
+    charge_rate: float
+    wait_mode: str
+    allocator: str
+    grants: int  # charges started (bought) over the mission
+    offline_grants: int
+    utilization: float  # busy pad-steps / (C T)
+    offline_utilization: float
+    wait_steps: int  # queue steps, all drones
+    offline_wait_steps: int
+    mean_wait: float  # queue steps per charge
+    offline_mean_wait: float
+    max_wait: int
+    offline_max_wait: int
+    drones_waited: int  # drones that queued at least once
+    ground_steps: int = 0  # queue steps on the ground: with wait_mode air, the charger-unreachable fallback's
+    offline_ground_steps: int = 0
+
+
+@dataclass
 class Verification:
     """The offline check of a finished mission (`swarm.verify.verify`)."""
 
@@ -54,6 +77,7 @@ class Verification:
     baseline: BaselineResult | None
     mission_record: str  # the mission.json written for `drone-energy figures`
     other_baselines: list[BaselineResult] = field(default_factory=list)
+    pads: PadCheck | None = None
 
 
 #: Keys of the JSON summary that are left out while they have no value (as the runner never reached them).
@@ -130,6 +154,8 @@ def _check_dict(v: Verification) -> dict[str, Any]:
         del d["baseline"]
     if not v.other_baselines:
         del d["other_baselines"]
+    if v.pads is None:
+        del d["pads"]
     return d
 
 
@@ -159,6 +185,17 @@ def format_table(s: SwarmSummary) -> str:
         lines.append(f"{'mean':>5} {check.mean_cost:>12.4f} {check.offline_mean_cost:>12.4f}"
                      + (" " * 35 + f"{base.mean_cost:>20.4f}" + "".join(f" {b.mean_cost:>20.4f}" for b in others)
                         if base else ""))
+    pc = check.pads if check else None
+    if pc is not None:
+        lines.append(f"pads: {pc.pads} at r = {pc.charge_rate:g} %/step, {pc.allocator}, waiting {pc.wait_mode}: "
+                     f"{pc.grants} charges (offline {pc.offline_grants}), utilization {pc.utilization:.3f} "
+                     f"(offline {pc.offline_utilization:.3f}), queue steps {pc.wait_steps} (offline "
+                     f"{pc.offline_wait_steps}), mean wait {pc.mean_wait:.2f} (offline {pc.offline_mean_wait:.2f}) "
+                     f"steps per charge, max {pc.max_wait} (offline {pc.offline_max_wait}), "
+                     f"{pc.drones_waited} of {s.drones} drones queued")
+        if pc.ground_steps != pc.offline_ground_steps:
+            lines.append(f"pads: {pc.ground_steps} queue steps on the ground (offline {pc.offline_ground_steps}): "
+                         "the charger did not answer and drones landed (the fallback)")
     t = [f"wall {s.wall_seconds:.1f} s"]
     for value, label in ((s.graph_seconds, "graph"), (s.sim_ready_seconds, "sim ready"),
                          (s.mission_seconds, "mission"), (s.teardown_seconds, "teardown")):

@@ -7,6 +7,7 @@ import json
 import os
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,8 @@ from drone_energy import bag
 from drone_energy.config import load_file
 from drone_energy.domain import claim_domain
 from drone_energy.errors import ConfigError
+from drone_energy.pads.onboard import pad_requests
+from drone_energy.pads.rounds import GRANT_TOPIC, REQUEST_TOPIC
 from drone_energy.policies import TablePolicy, policy_from_spec
 from drone_energy.solver import solve_exact
 from drone_energy.supervisor import Child, Supervisor, Terminated, start_discovery_server
@@ -22,6 +25,7 @@ from drone_energy.swarm.children import (
     process_stats,
     restart,
     start_belief,
+    start_charger,
     start_recorder,
     start_sim,
     stop_order,
@@ -31,6 +35,7 @@ from drone_energy.swarm.monitor_link import MonitorLink
 from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
 from drone_energy.swarm.report import SwarmSummary
 from drone_energy.swarm.verify import verify
+from drone_energy.swarm.verify_pads import write_pads_config
 
 
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
@@ -38,10 +43,12 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     validate(opts)
     say = opts.progress or (lambda msg: None)
     t0 = time.monotonic()
-    params, solver_options = load_file(opts.config)
-    steps = opts.steps or params.horizon
     run_dir = Path(opts.run_dir) if opts.run_dir else Path(tempfile.mkdtemp(prefix="drone_energy_swarm_"))
     run_dir.mkdir(parents=True, exist_ok=True)
+    if opts.pads:  # every node (and the check) reads the pads from one config file
+        opts = replace(opts, config=str(write_pads_config(opts, run_dir / "config.yaml")))
+    params, solver_options = load_file(opts.config)
+    steps = opts.steps or params.horizon
     node_policy = opts.policy
     if opts.policy == "dp":  # solved once, so every node loads the very same table
         table = run_dir / "policy_dp.json"
@@ -52,6 +59,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         policy_from_spec(opts.policy, params, solver_options).save(table)
         node_policy = str(table)
     policy = policy_from_spec(node_policy, params, solver_options)
+    if opts.pads:
+        pad_requests(policy)  # a policy without (s, S) thresholds: a one-line error before anything starts
     server = use_server(opts)
     domain, domain_claim = claim_domain()
     sup = Supervisor(run_dir / "logs")
@@ -75,6 +84,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         # max_risk 0: the nodes warn at the eps their table records (none for the paper's dp), as offline.
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
                   "max_risk": 0.0}
+        if opts.pads:
+            common.update(pad_client=True, pad_timeout=opts.pad_timeout)
         if opts.mode == "lockstep":
             # Stamps start at START_STAMP (long past) and only number the steps, at whatever pace the sim
             # keeps (it waits for a restarted drone, or races ahead): the wall-clock watchdog and the
@@ -91,21 +102,24 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         drone_child = {i: c for c, (first, count) in zip(belief_children, groups(opts.drones, opts.group), strict=True)
                        for i in range(first, first + count)}
         recorder = start_recorder(sup, opts.record_dir, graph_env) if opts.record_dir else None
+        charger = start_charger(sup, opts, env) if opts.pads else None
         rec = 1 if recorder else 0
         want = {"belief": (1, 1 + rec), "battery_state": (0, 2 + rec)}
         if recorder:
             want.update({"recharge_cmd": (1, 1), "true_level": (0, 2)})
+        if charger:  # every drone's pad client and the charger see each other
+            want.update({REQUEST_TOPIC: (opts.drones, 1), GRANT_TOPIC: (1, opts.drones)})
         monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
         say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
             f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
-        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else []),
-                        say)
+        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else [])
+                        + ([charger] if charger else []), say)
         s.graph_seconds = time.monotonic() - launched
         monitor.drop_announcers()
         sim_started = time.monotonic()
         sim = start_sim(sup, opts, steps, run_dir, graph_env)
         say(f"graph complete after {s.graph_seconds:.1f} s; sim_node started")
-        injector = FaultInjector(opts.faults, drone_child, recorder, say)
+        injector = FaultInjector(opts.faults, drone_child, recorder, say, charger)
         monitor.on_decision = injector.on_decision
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:

@@ -32,6 +32,10 @@ def _series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
 def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, monitor: MonitorLink,
            sim_result: dict, run_dir: Path) -> Verification:
     """Check what the monitor saw against the core; `sim_result` is the sim_node's result file."""
+    if opts.pads:  # the reference is the pads simulator (swarm/verify_pads.py)
+        from drone_energy.swarm.verify_pads import verify_pads
+
+        return verify_pads(opts, params, policy, steps, monitor, sim_result, run_dir)
     n = opts.drones
     d = draw(params, n, opts.seed, steps=steps)
     sim_rows = sim_result["per_drone"]

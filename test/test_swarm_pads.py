@@ -1,0 +1,34 @@
+"""`drone-energy swarm --pads`: belief nodes as pad clients, charger_node, sim_node in pads mode, on real rclpy;
+the offline check is the core pads simulator on the same draws."""
+
+from __future__ import annotations
+
+from test_swarm import _swarm
+
+
+def test_queued_pads_mission_matches_the_pads_simulator(tmp_path):
+    # 4 drones, 2 pads, slow charging (5 %/step): drones queue for the pads; grouped 2 per process (belief_group)
+    code, s = _swarm("--drones", "4", "--group", "2", "--pads", "2", "--charge-rate", "5", "--allocator", "priority",
+                     "--steps", "30", "--policy", "static:40,90", "--no-record", "--run-dir", str(tmp_path / "run"))
+    assert code == 0, s["errors"]
+    assert s["decisions_match"] and s["total_cost"] == s["offline_total_cost"]
+    assert all(r["cost"] == r["offline_cost"] and r["stragglers"] == 0 for r in s["per_drone"])
+    pads = s["pads"]
+    assert pads["drones_waited"] >= 1 and pads["wait_steps"] == pads["offline_wait_steps"] > 0  # queueing happened
+    assert pads["grants"] == pads["offline_grants"] > 0 and pads["max_wait"] == pads["offline_max_wait"]
+    assert pads["utilization"] == pads["offline_utilization"]
+    assert s["total_cost"] > s["baseline"]["total_cost"]  # sharing two slow pads costs more than instant charging
+    assert {c["name"]: c["returncode"] for c in s["processes"]["children"]}["charger_node"] == 0
+
+
+def test_a_dead_charger_lands_the_queued_drones(tmp_path):
+    # the charger dies after step 8: drones that ask for a pad later get no answer within 1 s and land
+    code, s = _swarm("--drones", "4", "--pads", "2", "--charge-rate", "5", "--steps", "30", "--policy", "static:40,90",
+                     "--no-record", "--kill-charger-at", "8", "--pad-timeout", "1", "--run-dir", str(tmp_path / "run"))
+    assert code == 1 and s["fault_killed"] == ["charger_node"]
+    assert all(r["decisions_received"] == 30 for r in s["per_drone"])  # the mission went on
+    # killed when drone 0's decision for step 8 arrives: step 8's round may be cut short, earlier ones are not
+    assert s["mismatched_drones"] and all(s["per_drone"][i]["first_mismatch_step"] >= 8 for i in s["mismatched_drones"])
+    pads = s["pads"]
+    assert pads["ground_steps"] > 0 == pads["offline_ground_steps"]  # landed (they wait in the air otherwise)
+    assert sum(r["failures"] for r in s["per_drone"]) == 0  # a landed drone cannot fall
