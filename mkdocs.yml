@@ -70,6 +70,7 @@ nav:
       - Safety: guide/safety.md
       - Shared charging pads: guide/pads.md
       - Swarm missions: guide/swarm.md
+      - Several hosts, radio faults: guide/multihost.md
       - Recording and replay: guide/recording.md
       - ROS 2 runtime: guide/runtime.md
       - MAVLink bridge: guide/mavlink.md

@@ -3,9 +3,12 @@
 import csv
 
 from drone_energy.cli import main
+from drone_energy.experiments.scaling import MULTIHOST_MARKERS, replace_marked
 
 
 def test_scaling_writes_table_and_plot(tmp_path, capsys):
+    # The multi-host section (bench/bench_multihost.py) outlives a rewrite; the rest is replaced.
+    (tmp_path / "scaling.md").write_text(replace_marked("old table\n", MULTIHOST_MARKERS, "multi-host rows"))
     code = main(["experiment", "scaling", "--sizes", "1", "--grouped", "2:2", "--steps", "5", "--no-record",
                  "--out", str(tmp_path)])
     assert code == 0, capsys.readouterr().out[-2000:]
@@ -16,4 +19,6 @@ def test_scaling_writes_table_and_plot(tmp_path, capsys):
     md = (tmp_path / "scaling.md").read_text()
     assert "Scaling with Swarm Size" in md or "paper's table" in md
     assert "11,840.0" in md  # the paper's N = 50 row sits beside ours
+    assert "old table" not in md and f"{MULTIHOST_MARKERS[0]}\nmulti-host rows\n{MULTIHOST_MARKERS[1]}" in md
+    assert replace_marked(md, MULTIHOST_MARKERS, "new rows").count("multi-host rows") == 0
     assert (tmp_path / "scaling.png").stat().st_size > 20_000

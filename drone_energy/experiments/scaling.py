@@ -26,6 +26,28 @@ PAPER = {1: (1238.5, 235.4, 235.4), 5: (1241.2, 235.7, 1178.5), 10: (1246.8, 236
          20: (1254.3, 236.4, 4728.0), 50: (1268.9, 236.8, 11840.0)}
 
 
+#: results/scaling.md's multi-host section (bench/bench_multihost.py writes it): kept when the table is rewritten.
+MULTIHOST_MARKERS = ("<!-- multihost:begin (bench/bench_multihost.py) -->", "<!-- multihost:end -->")
+
+
+def replace_marked(text: str, markers: tuple[str, str], section: str) -> str:
+    """`text` with the part between `markers` (inclusive) set to `section`; appended if absent."""
+    begin, end = markers
+    block = f"{begin}\n{section.strip()}\n{end}\n"
+    if begin in text and end in text.split(begin, 1)[1]:
+        head, rest = text.split(begin, 1)
+        return head + block + rest.split(end, 1)[1].lstrip("\n")
+    return text.rstrip("\n") + "\n\n" + block
+
+
+def marked(text: str, markers: tuple[str, str]) -> str:
+    """The part of `text` between `markers` (inclusive, with a newline), or ''."""
+    begin, end = markers
+    if begin not in text or end not in text.split(begin, 1)[1]:
+        return ""
+    return begin + text.split(begin, 1)[1].split(end, 1)[0] + end + "\n"
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scaling", help="swarm missions for N = 1..50 (and 100 grouped): time, cost, CPU, memory")
     p.add_argument("--sizes", default="1,5,10,20,50", help="swarm sizes with one process per drone (default 1,5,10,20,50)")
@@ -94,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
         w.writeheader()
         w.writerows(rows)
     _plot(rows, out / "scaling.png")
-    (out / "scaling.md").write_text(_markdown(args, rows, failed))
+    kept = marked((out / "scaling.md").read_text(), MULTIHOST_MARKERS) if (out / "scaling.md").exists() else ""
+    (out / "scaling.md").write_text(_markdown(args, rows, failed) + (f"\n{kept}" if kept else ""))
     print((out / "scaling.md").read_text())
     return 1 if failed else 0
 
