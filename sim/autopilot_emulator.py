@@ -265,6 +265,11 @@ class Emulator:
             v.level = float(np.clip(percent, 0.0, FULL))
             v.consumed_mah = (FULL - v.level) / FULL * self.cfg.capacity_mah
 
+    def pilot_mode(self, name: str) -> None:
+        """The pilot's RC mode switch: a mode change that no MAVLink command made."""
+        with self.lock:
+            self.vehicle.set_mode(MODE[name], time.monotonic())
+
     def reboot(self, level: float | None = None) -> None:
         """A new boot of the autopilot (as SITL's, the TCP client is dropped); `level`: a swapped pack's %."""
         with self.lock:

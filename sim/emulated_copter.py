@@ -23,6 +23,8 @@ Not a flight simulator: flights are timers. What it follows of ArduCopter 4.6
 * `monitor = "analog"` (BATT_MONITOR 3/4): the gauge counts mAh used since
   boot or BATTERY_RESET, so a charging pad never raises the reading; only a
   new boot (a battery swap) reads full again;
+* a pilot's mode in the air (LOITER, ALT_HOLD, ...; `Emulator.pilot_mode`, the RC mode switch)
+  stops a return or landing where the vehicle is;
 * `reboot()`: a new boot (time_boot_ms from 0), disarmed where it is, mode
   STABILIZE, streams and latches forgotten, the first battery messages unknown.
 """
@@ -204,6 +206,8 @@ class Copter:
             self.phase, self.phase_end = "returning", now + self.cfg.rtl_duration
         elif name == "LAND" and self.airborne:
             self.phase, self.phase_end = "landing", now + self.cfg.land_duration
+        elif self.airborne and self.phase in ("returning", "landing") and name not in ("AUTO", "GUIDED"):
+            self.phase, self.phase_end = "flying", math.inf  # a pilot's mode (LOITER, ALT_HOLD...): holds there
         elif name == "AUTO" and self.airborne and self.cfg.mission_items:
             self.phase, self.phase_end = "flying", math.inf
             self.position = self._away()

@@ -176,3 +176,21 @@ def test_finding6_modes_by_name_and_checked_at_start(procs, probe, emulators, wa
     assert bad.wait(timeout=30) == 2
     out = bad.stdout.read()
     assert "resume_mode: unknown arducopter mode 'WARP'" in out and len(out.strip().splitlines()) == 1
+
+
+def test_a_pilots_mode_switch_during_the_return_wins(procs, probe, emulators, wait_until):
+    """The bridge's return is under way; the pilot flips to LOITER: the cycle stops, nothing more is sent."""
+    port = free_port()
+    emu = emulators(tcp_port=port, seed=41, initial_level=40.0, rtl_duration=30.0)
+    start(procs, probe, wait_until, f"tcp:127.0.0.1:{port}")
+    probe.command_until(30.0, lambda: emu.commands_of(RTL))
+    wait_until(lambda: emu.snapshot()["mode"] == "RTL", what="RTL")
+    wait_until(lambda: "LANDING" in probe.states, what="LANDING")
+    emu.pilot_mode("LOITER")
+    d = wait_until(lambda: probe.diag().get("cycles_overridden") == "1" and probe.diag(), what="the override")
+    assert d["last_outcome"].startswith("overridden in LANDING: mode LOITER") and probe.states[-1] == "IDLE"
+    assert d["_level"] == "2" and "overridden" in d["_message"]
+    probe.command_until(40.0, lambda: int(probe.diag().get("recharge_cmd_pilot", 0)) >= 3, every=0.2)
+    snap = emu.snapshot()  # the belief node asked again and again: refused while the pilot flies
+    assert len(emu.commands_of(RTL)) == 1 and snap["airborne"] and not snap["at_home"] and snap["mode"] == "LOITER"
+    assert probe.diag()["cycles_started"] == "1" and snap["battery_resets"] == []

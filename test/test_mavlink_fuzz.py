@@ -163,7 +163,9 @@ def test_random_event_sequences_keep_the_cycle_bounded():
                 assert req.kind in kinds
             assert m.state in STATES
         c = m.counters
-        assert c.completed + c.failed + c.yielded <= c.started <= c.completed + c.failed + c.yielded + 1
-        totals.append((c.started, c.completed, c.failed, c.resends, c.yielded))
-    started, completed, failed, resends, yielded = (sum(t[i] for t in totals) for i in range(5))
-    assert completed > 0 and failed > 0 and resends > 0 and yielded > 0  # the random walk reached every outcome
+        ended = c.completed + c.failed + c.yielded + c.overridden
+        assert ended <= c.started <= ended + 1
+        totals.append((c.started, c.completed, c.failed, c.resends, c.yielded, c.overridden))
+    started, completed, failed, resends, yielded, overridden = (sum(t[i] for t in totals) for i in range(6))
+    # the random walk reached every outcome
+    assert completed > 0 and failed > 0 and resends > 0 and yielded > 0 and overridden > 0

@@ -399,3 +399,70 @@ def test_boot_watch_sees_a_reboot_early_in_a_boot_but_not_an_out_of_order_sample
     jitter.on_boot_ms(500.0, 10.0)
     assert not jitter.on_boot_ms(480.0, 10.02) and jitter.reboots == 0  # one boot, out of order
     assert not jitter.on_boot_ms(520.0, 10.04)
+
+
+def test_a_pilots_mode_change_during_the_return_stops_the_cycle():
+    d = Drive()
+    m = d.m
+    m.request(50.0, 0.0)
+    d.accept(0.0)  # RETURN_TO_LAUNCH
+    m.on_heartbeat(hb(True, "AUTO"), 0.3)  # a HEARTBEAT from before the change: not an override
+    assert m.state == LANDING
+    m.on_heartbeat(hb(True, "RTL"), 1.0)
+    m.on_heartbeat(hb(True, "LAND"), 2.0)  # ArduCopter's own fallback (SMART_RTL -> LAND): not an override
+    assert m.state == LANDING and m.counters.overridden == 0
+    m.on_heartbeat(hb(True, "LOITER"), 3.0)  # the pilot's mode switch
+    assert m.state == IDLE and m.counters.overridden == 1
+    assert m.last_outcome.startswith("overridden in LANDING: mode LOITER") and "had set RTL" in m.last_outcome
+    assert m.tick(3.5) is None  # nothing more is sent
+    started, note, _ = m.request(50.0, 4.0)  # the belief node asks again: the pilot still has the vehicle
+    assert not started and "override to LOITER" in note and m.counters.requests.pilot == 1
+    m.on_heartbeat(hb(True, "AUTO"), 5.0)  # handed back to the mission
+    assert m.request(50.0, 5.0)[0] and m.state == RETURNING
+
+
+def test_the_failsafe_and_the_ground_are_not_overrides():
+    d = Drive()
+    m = d.m
+    m.request(50.0, 0.0)
+    d.accept(0.0)
+    m.on_heartbeat(hb(True, "RTL"), 1.0)
+    m.on_heartbeat(hb(True, "LOITER", state="CRITICAL"), 2.0)  # a failsafe's own mode: the failsafe path yields
+    assert m.counters.overridden == 0
+    assert m.tick(2.1) is None and m.counters.yielded == 1
+    d = Drive(resume="takeoff", charge_method="reset")
+    m = d.m
+    m.request(50.0, 0.0)
+    d.accept(0.0)
+    m.on_heartbeat(hb(True, "RTL"), 1.0)
+    d.land(2.0)
+    m.on_heartbeat(hb(False, "STABILIZE"), 2.5)  # on the ground: anyone may change the mode
+    assert m.tick(2.6).kind == v.BATTERY_RESET and m.counters.overridden == 0 and m.state == CHARGING
+
+
+def test_px4_takeoff_mode_and_hold_are_its_own_but_a_pilot_after_takeoff_is_not():
+    d = Drive(resume="takeoff", resume_mode="LOITER", after_takeoff_mode="MISSION", mission_mode="MISSION")
+    m = d.m
+    px4 = {"autopilot": v.PX4}
+    m.on_heartbeat(hb(True, "MISSION", **px4), 0.0)
+    m.request(50.0, 0.0)
+    d.accept(0.0)
+    m.on_heartbeat(hb(True, "RTL", **px4), 1.0)
+    m.on_position(HOME)
+    m.on_heartbeat(hb(False, "RTL", **px4), 2.0)
+    d.sample(2.1)
+    d.accept(2.2)  # BATTERY_RESET
+    m.on_battery(80.0, "OK", 2.3)
+    m.on_ready(True)
+    req = d.accept(2.5)
+    assert m.state == RESUMING and req.kind == v.SET_MODE and req.args == ("LOITER",)
+    m.on_heartbeat(hb(False, "LOITER", **px4), 2.6)
+    d.accept(2.7)  # ARM
+    m.on_heartbeat(hb(True, "LOITER", **px4), 2.8)
+    req = d.accept(2.9)
+    assert req.kind == v.TAKEOFF
+    m.on_heartbeat(hb(True, "TAKEOFF", **px4), 3.0)  # PX4's own takeoff mode, then Hold
+    m.on_heartbeat(hb(True, "LOITER", **px4), 4.0)
+    assert m.state == RESUMING and m.counters.overridden == 0
+    m.on_heartbeat(hb(True, "POSCTL", **px4), 5.0)  # the pilot takes the sticks
+    assert m.state == IDLE and m.counters.overridden == 1 and "mode POSCTL" in m.last_outcome

@@ -14,6 +14,8 @@
     any step --(DENIED / FAILED / UNSUPPORTED / CANCELLED ACK, no ACK after max_attempts,
                 a wait past its timeout, an operator abort)--> IDLE (failed, reported)
     RETURNING / LANDING --(the autopilot's failsafe becomes active)--> IDLE (yielded: observing)
+    RETURNING / LANDING / RESUMING, armed --(a mode the bridge did not command: the pilot's switch or
+                a ground station)--> IDLE (overridden: observing)
 
 Rules:
 * one command in flight at a time; re-sent only after `ack_timeout` without an
@@ -26,6 +28,12 @@ Rules:
 * while the link is down nothing is sent and wait timeouts are frozen; on
   recovery a command in flight is re-sent unless HEARTBEAT (or MISSION_CURRENT)
   already shows its effect, which counts as its ACK.
+* in the air, a HEARTBEAT after the ACK of the bridge's last mode-changing command that shows
+  another mode is the pilot's (or a ground station's) doing, unless the autopilot makes it itself
+  carrying that command out (vehicle.OWN_MODES) or with a failsafe, or it is the mode from before
+  the command and the new one has not shown yet (a HEARTBEAT sent before the change); the cycle
+  then stops at once and never fights it, and requests are refused until the vehicle is back in
+  the mission mode or on the ground.
 * the target is level + add (screened to at most 100) from the autopilot's own
   reading; with no reading yet, 100.
 
@@ -145,6 +153,7 @@ class Counters:
     completed: int = 0
     failed: int = 0
     yielded: int = 0
+    overridden: int = 0  # cycles stopped by a mode change the bridge did not command
     held: int = 0
     reboots_in_cycle: int = 0
     commands_sent: int = 0
@@ -195,6 +204,11 @@ class RechargeCycle:
         self._rounds_left = 0
         self._in_flight: _InFlight | None = None
         self._next_send_at = -math.inf
+        self._our_mode = ""  # the mode the cycle's last accepted command leads to ("" none)
+        self._our_mode_seen = False  # HEARTBEAT has shown it (a later change is someone else's)
+        self._mode_before = ""  # the mode when our command was accepted: until ours shows, it may be a stale HEARTBEAT
+        self._own_phase = ""  # "return" | "takeoff": which of the autopilot's own modes to allow
+        self.overridden_by = ""  # the mode of the last override, until the vehicle is back on its mission or landed
 
     # ------------------------------------------------------------------ state
 
@@ -217,7 +231,7 @@ class RechargeCycle:
         """A recharge command of `add` % points: (started a cycle, note, log level of the note)."""
         s = screen(add, self.level, busy=self.busy, failsafe=self.failsafe.describe() if self.failsafe.active else "",
                    since_completed=now - self.completed_at, min_charge=self.config.min_charge,
-                   cooldown=self.config.cooldown, counters=self.counters.requests)
+                   cooldown=self.config.cooldown, counters=self.counters.requests, pilot=self._pilot_has_it())
         if s.add is None:
             return False, s.note, s.level
         self.target = min(100.0, self.level + s.add) if math.isfinite(self.level) else 100.0
@@ -239,6 +253,7 @@ class RechargeCycle:
             self._disarm_seen_at = math.inf
         self.heartbeat = hb
         self.failsafe.on_heartbeat(hb.state, hb.mode)
+        self._watch_mode(hb, now)
 
     def on_battery(self, percent: float, charge_state: str | None, now: float) -> None:
         if math.isfinite(percent):
@@ -287,6 +302,7 @@ class RechargeCycle:
         if reply == v.ACCEPTED:
             self._in_flight = None
             self._event(now, "info", f"{kind} accepted")
+            self._took_effect(f.kind, f.args)
             self._advance(now)
         elif reply == v.IN_PROGRESS:
             f.resend_at = now + self.config.ack_timeout
@@ -360,6 +376,7 @@ class RechargeCycle:
             return None
         if step.done is not None and step.done():
             self._in_flight = None
+            self._took_effect(f.kind, f.args)
             self._event(now, "info", f"{f.kind}: effect seen, taken as accepted")
             self._advance(now)
             return self.tick(now)
@@ -490,6 +507,44 @@ class RechargeCycle:
             self._index = next(i for i, s in enumerate(self._steps) if s.phase == RESUMING)
             self._enter(now)
 
+    def _took_effect(self, kind: str, args: tuple) -> None:
+        """What mode the accepted command leads to, and which modes the autopilot may add by itself."""
+        mode = {v.RETURN_TO_LAUNCH: "RTL", v.LAND: "LAND", v.SET_MODE: args[0] if args else ""}.get(kind)
+        if mode is not None:
+            self._our_mode, self._our_mode_seen = mode, False
+            self._mode_before = self.heartbeat.mode if self.heartbeat is not None else ""
+            self._own_phase = "return" if self.state == RETURNING else ""
+        elif kind == v.TAKEOFF:
+            self._own_phase = "takeoff"
+
+    def _watch_mode(self, hb: v.Heartbeat, now: float) -> None:
+        """A cycle in the air stops when someone else changes the mode (the failsafe's changes are tick's)."""
+        if not self._our_mode or self.state not in (RETURNING, LANDING, RESUMING) or self.failsafe.active:
+            return
+        if self._in_flight is not None and self._in_flight.kind == v.SET_MODE:
+            return  # our own change is on its way
+        if hb.mode == self._our_mode:
+            self._our_mode_seen = True
+            return
+        own = v.OWN_MODES.get((hb.autopilot, self._own_phase), ())
+        stale = not self._our_mode_seen and hb.mode == self._mode_before
+        if stale or not hb.armed or not hb.mode or hb.mode in own:
+            return
+        self.counters.overridden += 1
+        self.overridden_by = hb.mode
+        self.last_outcome = (f"overridden in {self.state}: mode {hb.mode}, not commanded by the bridge "
+                             f"(it had set {self._our_mode}): the pilot or a ground station has the vehicle")
+        self._event(now, "error", f"cycle {self.counters.started} {self.last_outcome}; observing only")
+        self._clear()
+
+    def _pilot_has_it(self) -> str:
+        """Why requests are refused after an override ("" once the mission mode is back or the vehicle landed)."""
+        hb = self.heartbeat
+        if self.overridden_by and (hb is None or not hb.armed or hb.mode == self.config.mission_mode):
+            self.overridden_by = ""
+        return f"the pilot or a ground station has the vehicle (override to {self.overridden_by})" \
+            if self.overridden_by else ""
+
     def _yield(self, now: float) -> None:
         self.counters.yielded += 1
         self.last_outcome = f"yielded in {self.state} to the autopilot's failsafe ({self.failsafe.describe()})"
@@ -504,6 +559,7 @@ class RechargeCycle:
 
     def _clear(self) -> None:
         self._steps, self._index, self._in_flight, self._deadline = [], 0, None, math.inf
+        self._our_mode, self._our_mode_seen, self._own_phase, self._mode_before = "", False, "", ""
 
     def _event(self, now: float, level: str, text: str) -> None:
         event = Event(now, level, text)

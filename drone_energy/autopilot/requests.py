@@ -6,6 +6,8 @@ order, and every refusal is counted:
 
 * NaN, inf or negative: invalid, logged (a warning) and counted;
 * a failsafe of the autopilot is active: refused (the autopilot decides);
+* the pilot (or a ground station) overrode the last cycle and still has the vehicle in the
+  air: refused until it is back in the mission mode or on the ground;
 * a cycle runs: ignored (one cycle at a time);
 * within `cooldown` s after a completed cycle: ignored;
 * below `min_charge` % points, or less than `min_charge` room left to full:
@@ -25,6 +27,7 @@ FULL = 100.0
 class RequestCounters:
     invalid: int = 0
     failsafe: int = 0
+    pilot: int = 0
     busy: int = 0
     cooldown: int = 0
     below_minimum: int = 0
@@ -33,7 +36,7 @@ class RequestCounters:
     @property
     def ignored(self) -> int:
         """Finite positive commands that did not start a cycle."""
-        return self.failsafe + self.busy + self.cooldown + self.below_minimum
+        return self.failsafe + self.pilot + self.busy + self.cooldown + self.below_minimum
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,7 @@ def screen(
     min_charge: float,
     cooldown: float,
     counters: RequestCounters,
+    pilot: str = "",
 ) -> Screened:
     """Whether `add` % points may start a cycle now; `level` is the autopilot's reading (NaN: unknown)."""
     if not isinstance(add, (int, float)) or isinstance(add, bool) or not math.isfinite(add) or add < 0:
@@ -63,6 +67,9 @@ def screen(
     if failsafe:
         counters.failsafe += 1
         return Screened(None, f"recharge_cmd {add:.2f} refused: autopilot failsafe active ({failsafe})", "debug")
+    if pilot:
+        counters.pilot += 1
+        return Screened(None, f"recharge_cmd {add:.2f} refused: {pilot}", "debug")
     if busy:
         counters.busy += 1
         return Screened(None, f"recharge_cmd {add:.2f} ignored: a cycle runs", "debug")

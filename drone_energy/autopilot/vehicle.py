@@ -35,6 +35,15 @@ TAKEOFF = "TAKEOFF"  # args (altitude m,)
 SET_MISSION_CURRENT = "SET_MISSION_CURRENT"  # args (mission item seq,)
 MESSAGE_INTERVAL = "MESSAGE_INTERVAL"  # args (message name, Hz; 0 stops it)
 
+#: Modes an autopilot enters by itself while it carries out a command of ours, by (autopilot, phase):
+#: not a pilot's override. ArduCopter's SMART_RTL falls back to RTL or LAND; PX4's RTL ends in LAND,
+#: its TAKEOFF mode ends in LOITER (Hold).
+OWN_MODES = {
+    (ARDUPILOT, "return"): ("LAND", "RTL"),
+    (PX4, "return"): ("LAND",),
+    (PX4, "takeoff"): ("TAKEOFF", "LOITER"),
+}
+
 #: Autopilot system states in which a failsafe (or worse) is active.
 FAILSAFE_STATES = ("CRITICAL", "EMERGENCY", "FLIGHT_TERMINATION")
 #: Battery charge states that are the autopilot's critical failsafe or worse.

@@ -27,7 +27,7 @@ def _level_and_text(node: Any, now: float) -> tuple[bytes, str]:
         return DiagnosticStatus.ERROR, f"autopilot failsafe: {fs.describe()}; the bridge only observes"
     if node.mismatch:
         return DiagnosticStatus.ERROR, node.mismatch
-    if cycle.last_outcome.startswith(("failed", "yielded")) and not cycle.busy:
+    if cycle.last_outcome.startswith(("failed", "yielded", "overridden")) and not cycle.busy:
         return DiagnosticStatus.ERROR, f"last recharge cycle {cycle.last_outcome}"
     if fs.level == WARN:
         return DiagnosticStatus.WARN, f"autopilot battery {fs.charge_state}, cycle {cycle.state}"
@@ -86,12 +86,14 @@ def diagnostic_status(node: Any, now: float) -> DiagnosticStatus:
         "cycles_completed": c.completed,
         "cycles_failed": c.failed,
         "cycles_yielded": c.yielded,
+        "cycles_overridden": c.overridden,
         "cycles_held": c.held,
         "recharge_cmd_ignored": r.ignored,
         "recharge_cmd_busy": r.busy,
         "recharge_cmd_cooldown": r.cooldown,
         "recharge_cmd_below_minimum": r.below_minimum,
         "recharge_cmd_failsafe": r.failsafe,
+        "recharge_cmd_pilot": r.pilot,
         "recharge_cmd_invalid": r.invalid,
         "recharge_cmd_clipped": r.clipped,
         "cooldown_left_s": f"{max(0.0, cycle.config.cooldown - (now - cycle.completed_at)):.1f}"
