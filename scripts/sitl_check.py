@@ -1,6 +1,6 @@
 """The MAVLink bridge against a real ArduCopter SITL (outside CI): a recharge cycle mid-mission.
 
-    ARDUPILOT_SITL=/path/to/build/sitl/bin/arducopter .venv/bin/python scripts/sitl_check.py [--failsafe]
+    ARDUPILOT_SITL=/path/to/build/sitl/bin/arducopter .venv/bin/python scripts/sitl_check.py [--failsafe | --pilot]
 
 Skipped (exit 0) when ARDUPILOT_SITL does not name an arducopter binary. It
 starts SITL in a scratch directory (`-w --model quad -I0 --defaults
@@ -18,6 +18,12 @@ mission resumed at the interrupted item, 1 otherwise.
 RTL, BATT_CRT_MAH -> LAND, just below the level in flight), waits for the
 autopilot's critical failsafe LAND, commands a recharge during it, and checks
 that the bridge sends nothing (no RTL), reports the failsafe and refuses.
+
+--pilot instead starts a cycle at item 2 and, once ArduCopter flies the
+bridge's RTL, switches to LOITER from the ground-station link (as a pilot's
+mode switch or a ground station would), then commands recharges again: the
+check passes when the bridge stopped its cycle (cycles_overridden 1), sent
+nothing more, refused the new requests, and the vehicle still loiters in the air.
 Never commit ArduPilot's source or build (shared field notes).
 """
 
@@ -206,6 +212,7 @@ def fly(gcs: Gcs, tl: Timeline, items: int) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--failsafe", action="store_true", help="check the autopilot's battery failsafe instead")
+    ap.add_argument("--pilot", action="store_true", help="check a ground station's mode change during the return")
     ap.add_argument("--at-item", type=int, default=3, help="mission item at which recharge_cmd is published")
     ap.add_argument("--speedup", type=float, default=1.0, help="SITL --speedup")
     ap.add_argument("--timeout", type=float, default=900.0, help="s for the whole check")
@@ -249,12 +256,14 @@ def main() -> int:
                 tl.add("bridge", f"diagnostics: {d['_message']}")
 
         deadline = time.monotonic() + args.timeout
-        ok = (check_failsafe if args.failsafe else check_cycle)(gcs, probe, tl, watch, args, deadline)
+        check = check_failsafe if args.failsafe else check_pilot if args.pilot else check_cycle
+        ok = check(gcs, probe, tl, watch, args, deadline)
         log = bridge.log_path.read_text(errors="replace")
         print("\n--- bridge log (cycle events) ---")
         for line in log.splitlines():
             if any(k in line for k in ("cycle", "accepted", "CHARGED", "landed", "ready", "climbed", "mission item", "yielded",
-                                       "refused", "failsafe", "set mode", "effect seen", "FAILED", "again in")):
+                                       "refused", "failsafe", "set mode", "effect seen", "FAILED", "again in",
+                                       "overridden")):
                 print(line.split("]: ", 1)[-1] if "]: " in line else line)
         print(f"\nsitl_check: {'OK' if ok else 'FAILED'} (logs: {sup.log_dir})")
         return 0 if ok else 1
@@ -324,6 +333,34 @@ def check_failsafe(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: 
                     f"'{d.get('autopilot_failsafe')}', refused {d.get('recharge_cmd_failsafe')}, commands sent during "
                     f"it {int(d.get('commands_sent', 0)) - sent_before}, battery_state health "
                     f"{[m.power_supply_health for m in probe.battery[-1:]]}")
+    return ok
+
+
+
+def check_pilot(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: float) -> bool:
+    fly(gcs, tl, items=7)
+    gcs.wait(lambda m: gcs.seq >= 2, 240, "mission item 2")
+    tl.add("check", f"recharge_cmd 40 at mission item {gcs.seq}")
+    probe.command_until(40.0, lambda: "RETURNING" in probe.states, timeout=20, every=1.0)
+    gcs.wait(lambda m: gcs.mode == "RTL", 30, "RTL")
+    gcs.idle(3.0)
+    tl.add("check", "the ground station switches to LOITER during the bridge's return")
+    result = gcs.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ACM["LOITER"])
+    tl.add("check", f"DO_SET_MODE LOITER -> {result}")
+    gcs.wait(lambda m: (watch() or True) and probe.diag().get("cycles_overridden") == "1", 30,
+             "the bridge to see the override")
+    sent_before = int(probe.diag().get("commands_sent", 0))
+    tl.add("check", "recharge_cmd 40, ten times, while the ground station has the vehicle")
+    for _ in range(10):
+        probe.send(40.0)
+        gcs.idle(1.0)
+        watch()
+    d = probe.diag()
+    ok = (int(d.get("commands_sent", 0)) == sent_before and int(d.get("recharge_cmd_pilot", 0)) >= 1
+          and gcs.mode == "LOITER" and bool(gcs.armed) and d.get("cycles_started") == "1")
+    tl.add("check", f"vehicle in {gcs.mode}, armed {gcs.armed}; bridge: {d.get('last_outcome')}; refused "
+                    f"{d.get('recharge_cmd_pilot')} requests, commands sent after the override "
+                    f"{int(d.get('commands_sent', 0)) - sent_before}, cycles started {d.get('cycles_started')}")
     return ok
 
 
