@@ -66,7 +66,9 @@ class MonitorNode(Node):
         # (drone, topic) pairs not seen yet; "" is our own belief reader's match. Only these are
         # checked again: polling every drone x topic every GRAPH_PERIOD was most of this process's
         # CPU at 500 drones (docs/guide/swarm.md "Scaling").
-        self.pending: list[tuple[int, str]] = [(i, t) for i in range(n) for t in (*want, "")]
+        # An absolute topic (the charger's /pads/*) is the swarm's: one entry, drone -1.
+        self.pending: list[tuple[int, str]] = [(-1, t) for t in want if t.startswith("/")] + [
+            (i, t) for i in range(n) for t in (*(t for t in want if not t.startswith("/")), "")]
         deep = QoSProfile(depth=1000)
         self.announcers = []
         self.belief_subs = []
@@ -109,14 +111,16 @@ class MonitorNode(Node):
             # The graph lists a publisher before our reader has matched it; a belief sent in between is lost to us.
             return self.belief_subs[i].get_publisher_count() >= 1
         pubs, subs = self.want[topic]
-        name = f"{PREFIX}{i}/{topic}"
+        name = topic if topic.startswith("/") else f"{PREFIX}{i}/{topic}"
         return self.count_publishers(name) >= pubs and self.count_subscribers(name) >= subs
 
     def missing_endpoints(self) -> list[str]:
-        """Drones' topics that lack publishers or subscribers (want[topic] = (min publishers, min subscribers)), or
-        whose belief our reader has not matched. An endpoint once there stays there while the graph is awaited."""
+        """Drones' topics that lack publishers or subscribers (want[topic] = (min publishers, min subscribers); an
+        absolute topic (leading /) is counted once, for the whole swarm), or whose belief our reader has not
+        matched. An endpoint once there stays there while the graph is awaited."""
         self.pending = [(i, t) for i, t in self.pending if not self._present(i, t)]
-        return [f"{PREFIX}{i}/{t}" if t else f"{PREFIX}{i}/belief (not matched by the monitor)" for i, t in self.pending]
+        return [t if t.startswith("/") else f"{PREFIX}{i}/{t}" if t else f"{PREFIX}{i}/belief (not matched by the monitor)"
+                for i, t in self.pending]
 
     def _check_graph(self) -> None:
         if self.drop_requested.is_set():  # the graph is complete: stop checking, stop announcing

@@ -7,6 +7,7 @@ import json
 import os
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,8 @@ from drone_energy import bag
 from drone_energy.config import load_file
 from drone_energy.domain import claim_domain
 from drone_energy.errors import ConfigError
+from drone_energy.pads.onboard import pad_requests
+from drone_energy.pads.rounds import GRANT_TOPIC, REQUEST_TOPIC
 from drone_energy.policies import TablePolicy, policy_from_spec
 from drone_energy.solver import solve_exact
 from drone_energy.supervisor import Child, Supervisor, Terminated, start_discovery_server
@@ -22,16 +25,19 @@ from drone_energy.swarm.children import (
     process_stats,
     restart,
     start_belief,
+    start_charger,
     start_recorder,
     start_sim,
     stop_order,
 )
 from drone_energy.swarm.faults import FaultInjector
 from drone_energy.swarm.monitor_link import MonitorLink
+from drone_energy.swarm.multihost import ROS_ENV, MultiHost, require_hosts
 from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
 from drone_energy.swarm.report import SwarmSummary
 from drone_energy.swarm.transport import transport_env
 from drone_energy.swarm.verify import verify
+from drone_energy.swarm.verify_pads import write_pads_config
 
 #: Seconds between CPU/memory samples of the children while the run waits: peaks are of these samples, and the
 #: CPU of a child that exits on its own is its last sample (so up to this much CPU time short).
@@ -41,12 +47,16 @@ SAMPLE_EVERY = 0.5
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     """Run one mission; always tears down every child process."""
     validate(opts)
+    if opts.hosts > 1:
+        require_hosts(opts)
     say = opts.progress or (lambda msg: None)
     t0 = time.monotonic()
-    params, solver_options = load_file(opts.config)
-    steps = opts.steps or params.horizon
     run_dir = Path(opts.run_dir) if opts.run_dir else Path(tempfile.mkdtemp(prefix="drone_energy_swarm_"))
     run_dir.mkdir(parents=True, exist_ok=True)
+    if opts.pads:  # every node (and the check) reads the pads from one config file
+        opts = replace(opts, config=str(write_pads_config(opts, run_dir / "config.yaml")))
+    params, solver_options = load_file(opts.config)
+    steps = opts.steps or params.horizon
     node_policy = opts.policy
     if opts.policy == "dp":  # solved once, so every node loads the very same table
         table = run_dir / "policy_dp.json"
@@ -57,9 +67,12 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         policy_from_spec(opts.policy, params, solver_options).save(table)
         node_policy = str(table)
     policy = policy_from_spec(node_policy, params, solver_options)
+    if opts.pads:
+        pad_requests(policy)  # a policy without (s, S) thresholds: a one-line error before anything starts
     server = use_server(opts)
     domain, domain_claim = claim_domain()
-    sup = Supervisor(run_dir / "logs")
+    multi = MultiHost(opts, domain, say) if opts.hosts > 1 else None
+    sup = Supervisor(run_dir / "logs", place=multi.place if multi else None)
     monitor: MonitorLink | None = None
     s = SwarmSummary(
         drones=opts.drones, seed=opts.seed, steps=steps, policy=opts.policy, mode=opts.mode, group=opts.group,
@@ -69,19 +82,27 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     sim_result: dict | None = None
     try:
         address = None
+        if multi:
+            multi.create()
         if server:
-            _, address = start_discovery_server(sup)
+            _, address = start_discovery_server(sup, **({"host": multi.ground_address} if multi else {}))
             s.discovery_server = address
         # Every child gets its environment explicitly; this process's own stays as it is.
-        # Shared memory sized for a swarm's bursts (swarm/transport.py), unless the user chose a transport.
-        transport = transport_env(os.environ, run_dir)
+        # Shared memory sized for a swarm's bursts (swarm/transport.py), unless the user (or multi-host, UDP
+        # between the hosts) chose a transport.
+        transport = transport_env({**os.environ, **(ROS_ENV if multi else {})}, run_dir)
         env = {**child_env(os.environ, domain, address), **transport}
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
         graph_env = {**child_env(os.environ, domain, address, super_client=True), **transport}
+        if multi:
+            env.update(ROS_ENV)
+            graph_env.update(ROS_ENV)
         # max_risk 0: the nodes warn at the eps their table records (none for the paper's dp), as offline.
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
                   "max_risk": 0.0}
+        if opts.pads:
+            common.update(pad_client=True, pad_timeout=opts.pad_timeout)
         if opts.mode == "lockstep":
             # Stamps start at START_STAMP (long past) and only number the steps, at whatever pace the sim
             # keeps (it waits for a restarted drone, or races ahead): the wall-clock watchdog and the
@@ -98,28 +119,33 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         drone_child = {i: c for c, (first, count) in zip(belief_children, groups(opts.drones, opts.group), strict=True)
                        for i in range(first, first + count)}
         recorder = start_recorder(sup, opts.record_dir, graph_env) if opts.record_dir else None
-        # Graph counts only for the recorder's subscriptions: without one, the monitor's own matched counts
-        # (its belief readers) and the sim's (battery_state, true_level) are the whole wait, O(drones); polling
-        # the graph for every drone's topics was the part of start-up that grew fastest (docs/guide/swarm.md
-        # "Scaling").
+        charger = start_charger(sup, opts, env) if opts.pads else None
+        # Graph counts only for the recorder's (and the charger's) endpoints: without them, the monitor's own
+        # matched counts (its belief readers) and the sim's (battery_state, true_level) are the whole wait,
+        # O(drones); polling the graph for every drone's topics was the part of start-up that grew fastest
+        # (docs/guide/swarm.md "Scaling").
         want = {"belief": (1, 2), "battery_state": (0, 2), "recharge_cmd": (1, 1), "true_level": (0, 2)} \
             if recorder else {}
+        if charger:  # every drone's pad client and the charger see each other
+            want.update({REQUEST_TOPIC: (opts.drones, 1), GRANT_TOPIC: (1, opts.drones)})
         monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
         say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
             f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
-        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else []),
-                        say)
+        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else [])
+                        + ([charger] if charger else []), say)
         s.graph_seconds = time.monotonic() - launched
         monitor.drop_announcers()
         sim_started = time.monotonic()
         sim = start_sim(sup, opts, steps, run_dir, graph_env)
         say(f"graph complete after {s.graph_seconds:.1f} s; sim_node started")
-        injector = FaultInjector(opts.faults, drone_child, recorder, say)
-        monitor.on_decision = injector.on_decision
+        injector = FaultInjector(opts.faults, drone_child, recorder, say, charger)
+        monitor.on_decision = injector.on_decision if multi is None else _both(injector.on_decision, multi.on_decision)
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
             sup.sample(every=SAMPLE_EVERY)
+            if multi:
+                multi.poll()
             for f in injector.crashed():
                 if f.restart:
                     s.restarts.append(restart(sup, monitor, f.drone, f.step, common, env, sim))
@@ -158,6 +184,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         if monitor is not None:
             monitor.close()
         stop = sup.stop_all(order=stop_order(sup))
+        if multi:
+            s.hosts = multi.close()
         domain_claim.close()
     s.teardown_seconds, s.teardown_sigkilled, s.shm_files_removed = stop.seconds, stop.killed, len(stop.shm_removed)
     s.processes = process_stats(sup)
@@ -175,6 +203,13 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     s.wall_seconds = time.monotonic() - t0
     (run_dir / "summary.json").write_text(json.dumps(s.to_dict(), indent=1))
     return s
+
+
+def _both(first, second):
+    def call(drone: int, step: int) -> None:
+        first(drone, step)
+        second(drone, step)
+    return call
 
 
 def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch: list[Child], say) -> None:
