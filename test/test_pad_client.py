@@ -145,3 +145,27 @@ def test_a_round_waits_for_every_drone_and_times_out_without_the_dead(p):
     assert r.step == 3
     r.report("none", "/drone_2", 3, 24.0, 1.0, 2.7)
     assert r.step == 4
+
+
+def test_a_pad_out_of_service_revokes_and_the_drone_queues_until_it_is_back(p):
+    pp = PadParams(pads=1, charge_rate=5.0)
+    a = PadAllocator(p, 1, "fifo", 1e9, 1e9)
+    rounds = LockstepRounds(a, 1)
+    c = PadController(p, pp, StaticPolicy(90.0, 100.0))
+
+    def step(t: int, reading: float = 60.0):
+        verb = c.begin(reading)
+        ev = rounds.report(verb, "/drone_0", t, float(c.c.mean[0]), float(c.c.var[0]), float(t))
+        answer = {e.kind for e in ev if e.step == t}
+        return c.finish("grant" in answer), verb
+
+    d, verb = step(0)
+    assert verb == "request" and d.kind == PAD_STEP
+    (revoke,) = a.set_in_service(0, False, 0.5, grant=False)  # lockstep: grants only at the rounds
+    assert revoke.kind == "revoke" and revoke.reason == "out of service" and c.revoke()
+    for t in (1, 2):
+        d, verb = step(t)
+        assert verb == "request" and d.kind == HOVER_STEP  # queued: the only pad is out of service
+    assert a.set_in_service(0, True, 2.5, grant=False) == [] and a.holder(0) is None
+    d, verb = step(3)
+    assert d.kind == PAD_STEP and d.bought > 0 and a.holder(0) == "/drone_0"  # granted at the next round

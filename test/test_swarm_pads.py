@@ -32,3 +32,17 @@ def test_a_dead_charger_lands_the_queued_drones(tmp_path):
     pads = s["pads"]
     assert pads["ground_steps"] > 0 == pads["offline_ground_steps"]  # landed (they wait in the air otherwise)
     assert sum(r["failures"] for r in s["per_drone"]) == 0  # a landed drone cannot fall
+
+
+def test_a_drone_that_dies_on_its_pad_loses_it_after_the_lease(tmp_path):
+    # drone 0 charges on a pad from step 4 (offline, past the end) and dies after step 5. Its lease (2 s) expires
+    # while the sim waits for it (step timeout 1 s per step); the pad goes to a queued drone, earlier than offline.
+    run = tmp_path / "run"
+    code, s = _swarm("--drones", "4", "--pads", "2", "--charge-rate", "5", "--steps", "12", "--policy", "static:40,90",
+                     "--no-record", "--kill-drone", "0@5", "--step-timeout", "1", "--run-dir", str(run))
+    assert code == 1 and s["fault_killed"] == ["belief_0"]
+    drones = s["per_drone"]
+    assert drones[0]["first_missing_step"] == 6
+    early = [i for i in (1, 2, 3) if not drones[i]["decisions_match"]]  # the others are the offline mission's
+    assert len(early) == 1 and drones[early[0]]["first_mismatch_step"] > 5
+    assert "revoke /drone_0 (pad 1): lease expired" in (run / "logs" / "charger_node.log").read_text()

@@ -27,7 +27,9 @@ from drone_energy.pads.client import FLY, GROUND_STEP, HOVER_STEP, PAD
 from drone_energy.pads.onboard import PadController
 from msg_adapters.pads import GRANT_TOPIC, PAD_QOS, REQUEST_TOPIC, parse_event, request_msg
 
-#: Seconds between repeats of an unanswered request (the first one may precede the match).
+#: Seconds between repeats of an unanswered request (the first one may precede the match), and between the
+#: heartbeats (`alive`, tagged with the last step decided) of a drone on a pad or in the queue between steps:
+#: a lockstep step may last long (the sim waits for a slow or dead drone), leases and requests must not expire.
 RESEND = 0.5
 
 
@@ -109,9 +111,11 @@ class PadLink:
             self.node.get_logger().error(f"charger_node rejected our message: {e.reason}")
 
     def on_timer(self) -> None:
-        if self.pending_since is None or not self.busy:
-            return
         now = time.monotonic()
+        if self.pending_since is None or not self.busy:
+            if self.ctl.mode != FLY and self.ctl.step > 0 and now - self.sent_at > RESEND:
+                self._send("alive", self.ctl.step - 1)
+            return
         if now - self.pending_since > self.timeout:
             self.unreachable = True
             self.node.get_logger().warning(

@@ -88,10 +88,11 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
 
 def start_charger(sup: Supervisor, opts: SwarmOptions, env: dict) -> Child:
     """charger_node in lockstep rounds of the swarm's drones (docs/guide/pads.md)."""
-    # Leases and requests outlive any lockstep step: a drone is only taken for dead when the sim gives up on it.
+    # Pad clients beat every 0.5 s between steps: a lease of 2-5 s spots a dead holder. A round gives up on a
+    # silent drone before the sim does (step_timeout), so the live drones' answers still make the step.
+    lease = min(max(2.0, opts.step_timeout), 5.0)
     p = {"pads": opts.pads, "allocator": opts.allocator, "drones": opts.drones, "config": opts.config or "''",
-         "lease_timeout": opts.step_timeout, "request_timeout": opts.step_timeout, "round_timeout": opts.step_timeout,
-         "tick_period": 0.05}
+         "lease_timeout": lease, "request_timeout": lease, "round_timeout": opts.step_timeout / 2, "tick_period": 0.05}
     return sup.start("charger_node", [sys.executable, "-m", "drone_energy.nodes.charger_node", *ros_args(p)], env=env)
 
 
