@@ -40,7 +40,9 @@ def _children(run: Path) -> dict[int, str]:
 def test_three_hosts_with_a_link_down_match_offline(tmp_path):
     """Host 1's link goes down for 6 s: its drones miss those steps (predict-only, then the silence failsafe),
     the sim charges them nothing, the drones on host 2 never notice; afterwards host 1's drones carry on."""
-    record, run, steps = tmp_path / "bag", tmp_path / "run", 40
+    # 60 steps: the link goes down some steps after step 3 (the fault acts on the monitor's report, and a
+    # 6-drone lockstep mission runs tens of steps per second), and the drones must fly on after it.
+    record, run, steps = tmp_path / "bag", tmp_path / "run", 60
     code, s = _swarm("--drones", "6", "--hosts", "3", "--steps", str(steps), "--seed", "3", "--record-dir",
                      str(record), "--run-dir", str(run), "--link-down", "1:3:6")
     assert code == 0, s["errors"]
@@ -119,3 +121,9 @@ def test_hosts_refuses_localhost_discovery_and_too_few_processes():
     proc = subprocess.run([*CLI, "--drones", "4", "--hosts", "3", "--discovery", "localhost", "--no-record"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode != 0 and "discovery server" in proc.stderr
+    proc = subprocess.run([*CLI, "--drones", "4", "--hosts", "3", "--pads", "2", "--link-down", "1:3:3", "--no-record"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0 and "does not replay the steps a drone missed" in proc.stderr
+    proc = subprocess.run([*CLI, "--drones", "4", "--hosts", "3", "--link-down", "0:3:3", "--no-record"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0 and "host 0 is not a drone host" in proc.stderr

@@ -129,3 +129,5 @@ def validate(opts: SwarmOptions) -> None:
             raise ConfigError(f"link fault {lf}: needs step >= 0, seconds > 0 and loss in [0, 1)")
         if opts.mode != "lockstep":
             raise ConfigError("link faults need lockstep mode (the offline check replays the steps each drone missed)")
+        if opts.pads:
+            raise ConfigError("--pads with link faults: the pads check does not replay the steps a drone missed")
