@@ -32,6 +32,7 @@
     extra_subscribers: 0
     extra_battery_subscribers: -1
     # write the mission result as JSON here (empty: print only)
+    start_topic: ""
     result_file: ''
     ack_timeout: 3.0
     # cells in series of the simulated pack (voltage field)

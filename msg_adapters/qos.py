@@ -24,5 +24,9 @@ SIM_BATTERY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliabil
 TRUTH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+#: A one-off "go" (std_msgs/Empty, the sim's `start_topic`): reliable and kept, so a late reader still gets it.
+START_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: The sim's topics by name (the part after the namespace), for readers that subscribe before the sim exists.
 SIM_TOPIC_QOS = {"battery_state": SIM_BATTERY_QOS, "true_level": TRUTH_QOS}

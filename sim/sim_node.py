@@ -10,9 +10,10 @@ matched to the step by the `step` field, so a late command is never applied to
 the wrong step).
 
 * lockstep: step t+1 is published as soon as every drone's decision for step t
-  has arrived; readings are re-sent to silent drones after `resend_after` s
-  (then after twice as long each time within the step, up to 4 x resend_after:
-  1,000 drones re-sent every 0.5 s flooded a loaded machine),
+  has arrived; readings are re-sent to silent drones once no decision has
+  arrived for `resend_after` s (then after twice as long each time within the
+  step, up to 4 x resend_after: 1,000 drones' readings re-sent every 0.5 s
+  while their decisions were still coming in flooded a loaded machine),
   and after `step_timeout` s the stragglers are reported and charge nothing.
 * free: one step every 1/rate s; a decision that has not arrived by then
   counts as a straggler (charge 0).
@@ -33,7 +34,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Empty, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from drone_energy.config import load_file
@@ -59,7 +60,7 @@ from msg_adapters.battery import (
     fraction_to_percent,
     gauge_fraction,
 )
-from msg_adapters.qos import SIM_BATTERY_QOS, TRUTH_QOS
+from msg_adapters.qos import SIM_BATTERY_QOS, START_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, true_level_msg
 
 PARAMETERS: tuple[Param, ...] = (
@@ -74,8 +75,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("step_period", 1.0, "seconds of header.stamp between steps (the belief_nodes' step_period)", positive),
     Param("start_stamp", -1.0, "stamp (s) of step 0; negative: the system time when the mission starts"),
     Param("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers", positive),
-    Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never); "
-          "then after twice as long each time, up to 4 x this",
+    Param("resend_after", 0.5, "lockstep: re-send a step's reading to the silent drones once no decision has arrived "
+          "for this many seconds (0: never); then after twice as long each time, up to 4 x this",
           non_negative),
     Param("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)", positive),
     Param("reset_nodes", True, "call each drone's reset_mission service before step 0 and after the last step (its "
@@ -83,6 +84,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's "
           "battery_state and true_level must have matched before step 0", non_negative),
     Param("extra_battery_subscribers", -1, "the same for battery_state alone (-1: extra_subscribers)", at_least(-1)),
+    Param("start_topic", "", "if set, step 0 also waits for a message (std_msgs/Empty) on this topic: a runner that "
+          "starts the sim beside the drones says when they are all heard (the swarm runner's monitor)"),
     Param("result_file", "", "write the mission result as JSON here (empty: print only)"),
     Param("ack_timeout", 3.0, "at the end, seconds to wait until every reliable subscriber (a recorder) has "
           "acknowledged the last true_level and battery_state (exiting drops unacknowledged samples)", non_negative),
@@ -133,6 +136,9 @@ class SimNode(Node):
         extra_battery = p["extra_battery_subscribers"]
         self.battery_readers = 1 + (self.extra_subscribers if extra_battery < 0 else extra_battery)
         self.pending = list(range(self.n))  # drones not matched yet (_not_ready)
+        self.go = not p["start_topic"]
+        if p["start_topic"]:
+            self.create_subscription(Empty, p["start_topic"], self.on_go, START_QOS)
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
@@ -155,6 +161,11 @@ class SimNode(Node):
 
     # ------------------------------------------------------------ start-up
 
+    def on_go(self, msg: Empty) -> None:
+        if not self.go:
+            self.go = True
+            self.get_logger().info("start message received")
+
     def _ready(self, i: int) -> bool:
         return (self.battery_pubs[i].get_subscription_count() >= self.battery_readers
                 and self.truth_pubs[i].get_subscription_count() >= self.extra_subscribers
@@ -175,7 +186,9 @@ class SimNode(Node):
             self.get_logger().info(f"waiting for reset_mission answers from {len(pending)}: {', '.join(pending[:5])}")
             return
         missing = self._not_ready()
-        if missing:
+        if not self.go:
+            self.get_logger().info(f"waiting for the start message; {len(missing)} drones not matched yet")
+        elif missing:
             i = self.names.index(missing[0])
             self.get_logger().info(
                 f"waiting for {len(missing)} drones, e.g. {missing[0]}: battery_state subscribers "
@@ -191,7 +204,7 @@ class SimNode(Node):
             self._report_waiting()
         if self.state == "waiting":
             missing = self._not_ready()
-            if not missing:
+            if not missing and self.go:
                 if self.reset_nodes:
                     self.reset_futures = [c.call_async(Trigger.Request()) for c in self.reset_clients]
                     self.state = "resetting"
@@ -223,7 +236,7 @@ class SimNode(Node):
             missing = np.flatnonzero(np.isnan(self.charges))
             if waited > self.step_timeout:
                 self._advance()
-            elif self.resend_after > 0 and now - self.resent_at > self.resend_wait:
+            elif self.resend_after > 0 and now - max(self.resent_at, self.decided_at) > self.resend_wait:
                 for i in missing:
                     self.battery_pubs[i].publish(self.messages[i])
                 self.resent_at = now
@@ -260,7 +273,7 @@ class SimNode(Node):
             msg = BatteryState()
             fill_battery_state(msg, stamp, fraction[i], voltage[i], frame_id=self.names[i].strip("/"))
             self.messages.append(msg)
-        self.published_at = self.resent_at = time.monotonic()
+        self.published_at = self.resent_at = self.decided_at = time.monotonic()
         self.resend_wait = self.resend_after
         for pub, msg in zip(self.battery_pubs, self.messages, strict=True):
             pub.publish(msg)
@@ -282,6 +295,7 @@ class SimNode(Node):
             return
         charge = float(b["charge"])
         self.charges[i] = charge if math.isfinite(charge) and charge >= 0 else 0.0
+        self.decided_at = time.monotonic()
         if self.pads:
             kind, bought = b.get("pad_mode", math.nan), b.get("bought", math.nan)
             if not (math.isfinite(kind) and int(kind) == kind and 0 <= kind < len(STEP_KINDS)):

@@ -8,6 +8,7 @@ Topics, parameters, the step clock and what each fault does are in docs/guide/ru
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -119,12 +120,21 @@ WHY = {
 }
 
 
+@functools.lru_cache(maxsize=8)
+def _load_config(path: str):
+    """load_file, once per path and process: a belief_group builds 50 nodes from one config, and parsing the
+    YAML was a third of building one (docs/guide/swarm.md "Scaling"). The node copies the solver options."""
+    return load_file(path)
+
+
 class BeliefNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("belief_node", **kwargs)
         p = declare_parameters(self, PARAMETERS, on_change=self.on_parameters)
-        params, self.solver_options = load_file(p["config"])
-        show_readonly(self, "model", params.to_dict(), "model parameter (from `config`; read-only)")
+        params, solver_options = _load_config(p["config"])
+        self.solver_options = dict(solver_options)
+        if kwargs.get("start_parameter_services", True):  # only `ros2 param` reads them (belief_group --lean)
+            show_readonly(self, "model", params.to_dict(), "model parameter (from `config`; read-only)")
         self.max_risk_param = p["max_risk"]
         self.policy = self._load_policy(p["policy"], params)
         self.idle_after_horizon = p["after_horizon"] == "idle"

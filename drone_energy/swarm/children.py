@@ -14,7 +14,7 @@ from pathlib import Path
 
 from drone_energy.supervisor import Child, Supervisor
 from drone_energy.swarm.monitor_link import MonitorLink
-from drone_energy.swarm.options import PREFIX, RECORDED, START_STAMP, SwarmOptions
+from drone_energy.swarm.options import PREFIX, RECORDED, START_STAMP, START_TOPIC, SwarmOptions
 
 
 def ros_args(params: Mapping[str, object]) -> list[str]:
@@ -81,6 +81,7 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
          "extra_subscribers": 1 + (1 if opts.record_dir else 0), "extra_battery_subscribers": 1 if opts.record_dir else 0}
     if opts.pads:
         p["pads"] = True
+    p["start_topic"] = START_TOPIC  # started beside the drones; step 0 waits for the runner's go
     if opts.mode == "lockstep":
         p["start_stamp"] = START_STAMP
     else:

@@ -20,7 +20,8 @@ array a line, in arrival order:
                                            the count changes
     ["bad", text]                          a message that did not parse
 
-The runner writes `drop_announcers` lines to the socket; at end of file the monitor exits.
+The runner writes `drop_announcers` and `start` lines to the socket (`start`: publish the go on
+START_TOPIC that the sim waits for before step 0); at end of file the monitor exits.
 The parent side is `swarm.monitor_link.MonitorLink`.
 """
 
@@ -42,10 +43,10 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import BatteryState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Empty, Float64MultiArray
 
-from drone_energy.swarm.options import PREFIX
-from msg_adapters.qos import SIM_BATTERY_QOS, TRUTH_QOS
+from drone_energy.swarm.options import PREFIX, START_TOPIC
+from msg_adapters.qos import SIM_BATTERY_QOS, START_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, parse_true_level
 
 #: How often the graph is checked while the runner waits for it (s).
@@ -62,6 +63,9 @@ class MonitorNode(Node):
         self.send = send
         self.first_reading_sent = False
         self.drop_requested = threading.Event()
+        self.start_requested = threading.Event()  # publish the go, from the spin loop (start_mission)
+        self.start_pub = self.create_publisher(Empty, START_TOPIC, START_QOS)
+        self.started = False
         self.last_missing: int | None = None
         # (drone, topic) pairs not seen yet; "" is our own belief reader's match. Only these are
         # checked again: polling every drone x topic every GRAPH_PERIOD was most of this process's
@@ -140,6 +144,8 @@ def _read_commands(sock: socket.socket, node: MonitorNode, done: threading.Event
         for line in commands:
             if line.strip() == "drop_announcers":
                 node.drop_requested.set()
+            elif line.strip() == "start":
+                node.start_requested.set()
     done.set()  # end of file: the runner is finished with us
 
 
@@ -179,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         while not done.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=FLUSH_PERIOD)
             flush()
+            if node.start_requested.is_set() and not node.started:
+                node.started = True
+                node.start_pub.publish(Empty())
     except (KeyboardInterrupt, ExternalShutdownException, BrokenPipeError):
         pass
     finally:

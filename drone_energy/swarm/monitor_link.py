@@ -70,6 +70,11 @@ class MonitorLink:
             return 1, ["(the monitor has not reported the graph yet)"]
         return self.missing_count, self.missing
 
+    def start_mission(self) -> None:
+        """Have the monitor publish the go the sim waits for before step 0."""
+        with contextlib.suppress(OSError):
+            self.sock.sendall(b"start\n")
+
     def drop_announcers(self) -> None:
         with contextlib.suppress(OSError):
             self.sock.sendall(b"drop_announcers\n")

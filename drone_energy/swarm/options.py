@@ -14,6 +14,8 @@ PREFIX = "/drone_"
 START_STAMP = 1000.0
 #: Fast DDS localhost discovery finds about 32 participants; above this many, use a discovery server.
 SERVER_ABOVE = 30
+#: The runner's go for step 0 (the monitor publishes it, the sim waits for it: sim_node's start_topic).
+START_TOPIC = "/swarm_start"
 RECORDED = ("battery_state", "recharge_cmd", "belief", "true_level")
 
 

@@ -129,17 +129,20 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         if charger:  # every drone's pad client and the charger see each other
             want.update({REQUEST_TOPIC: (opts.drones, 1), GRANT_TOPIC: (1, opts.drones)})
         monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
-        say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
-            f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
-        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else [])
-                        + ([charger] if charger else []), say)
-        s.graph_seconds = time.monotonic() - launched
-        monitor.drop_announcers()
+        # The sim starts beside the drones, so that its start-up (4 endpoints per drone) overlaps theirs, and holds
+        # step 0 until the monitor publishes the runner's go (START_TOPIC), after the graph wait.
         sim_started = time.monotonic()
         sim = start_sim(sup, opts, steps, run_dir, graph_env)
-        say(f"graph complete after {s.graph_seconds:.1f} s; sim_node started")
+        say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
+            f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
+        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child, sim]
+                        + ([recorder] if recorder else []) + ([charger] if charger else []), say)
+        s.graph_seconds = time.monotonic() - launched
+        monitor.drop_announcers()
         injector = FaultInjector(opts.faults, drone_child, recorder, say, charger)
         monitor.on_decision = injector.on_decision if multi is None else _both(injector.on_decision, multi.on_decision)
+        monitor.start_mission()
+        say(f"graph complete after {s.graph_seconds:.1f} s; the sim may start")
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
