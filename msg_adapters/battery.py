@@ -140,13 +140,21 @@ def read_battery_state(msg, ocv: OcvCurve, now_ns: int) -> Reading:
 
 def fill_battery_state(msg, stamp_ns: int, fraction: float, voltage: float, frame_id: str = "") -> None:
     """Fill a sensor_msgs/BatteryState as the sim's gauge publishes it (unmeasured fields NaN)."""
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    update_battery_state(msg, stamp_ns, fraction, voltage)
     msg.header.frame_id = frame_id
-    msg.percentage = float(fraction)
-    msg.voltage = float(voltage)
     for name in ("temperature", "current", "charge", "capacity", "design_capacity"):
         setattr(msg, name, math.nan)
     msg.power_supply_status = msg.POWER_SUPPLY_STATUS_DISCHARGING
     msg.power_supply_health = msg.POWER_SUPPLY_HEALTH_GOOD
     msg.power_supply_technology = msg.POWER_SUPPLY_TECHNOLOGY_LIPO
     msg.present = True
+
+
+def update_battery_state(msg, stamp_ns: int, fraction: float, voltage: float) -> None:
+    """The fields of a filled BatteryState that change from one reading to the next: stamp, percentage, voltage.
+
+    The sim fills one message per drone once and updates it each step: setting every field of 1,000 new
+    messages a step was a fifth of a 500-drone sim's time (docs/guide/swarm.md "Scaling")."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    msg.percentage = float(fraction)
+    msg.voltage = float(voltage)

@@ -59,6 +59,7 @@ from msg_adapters.battery import (
     fill_battery_state,
     fraction_to_percent,
     gauge_fraction,
+    update_battery_state,
 )
 from msg_adapters.qos import SIM_BATTERY_QOS, START_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, true_level_msg
@@ -268,15 +269,18 @@ class SimNode(Node):
         self.charges = np.full(self.n, np.nan)
         self.kinds = np.full(self.n, FLY_STEP, dtype=np.int8)
         self.bought = np.zeros(self.n)
-        self.messages = []
-        for i in range(self.n):
-            msg = BatteryState()
-            fill_battery_state(msg, stamp, fraction[i], voltage[i], frame_id=self.names[i].strip("/"))
-            self.messages.append(msg)
-        self.published_at = self.resent_at = self.decided_at = time.monotonic()
-        self.resend_wait = self.resend_after
+        if not self.messages:  # one message per drone, filled once, updated each step (a resend sends it again)
+            for i in range(self.n):
+                msg = BatteryState()
+                fill_battery_state(msg, stamp, fraction[i], voltage[i], frame_id=self.names[i].strip("/"))
+                self.messages.append(msg)
+        for msg, f, v in zip(self.messages, fraction.tolist(), voltage.tolist(), strict=True):
+            update_battery_state(msg, stamp, f, v)
         for pub, msg in zip(self.battery_pubs, self.messages, strict=True):
             pub.publish(msg)
+        # After the loop: publishing 1,000 readings takes a while, and the re-send clock must not run meanwhile.
+        self.published_at = self.resent_at = self.decided_at = time.monotonic()
+        self.resend_wait = self.resend_after
 
     def on_belief(self, i: int, msg: Float64MultiArray) -> None:
         if self.state != "running":

@@ -417,6 +417,11 @@ class BeliefNode(Node):
     # ------------------------------------------------------------ diagnostics
 
     def publish_diagnostics(self) -> None:
+        if self.diag_pub.get_subscription_count() == 0:
+            # Nobody listens: building the DiagnosticArray was a third of a 50-drone group's busy time
+            # (docs/guide/swarm.md "Scaling"). The window still restarts, as if the message had gone out.
+            self.window = Window()
+            return
         d = self.last
         values: dict[str, object] = {"policy": self.policy.name, "step": self.controller.step,
                                      "readings": self.received, "accepted": self.accepted, "extra": self.extra,
