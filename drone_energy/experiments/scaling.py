@@ -28,6 +28,8 @@ PAPER = {1: (1238.5, 235.4, 235.4), 5: (1241.2, 235.7, 1178.5), 10: (1246.8, 236
 
 #: results/scaling.md's multi-host section (bench/bench_multihost.py writes it): kept when the table is rewritten.
 MULTIHOST_MARKERS = ("<!-- multihost:begin (bench/bench_multihost.py) -->", "<!-- multihost:end -->")
+#: results/scaling.md's 200-1,000-drone section (bench/bench_swarm_scale.py writes it): kept likewise.
+SCALE_MARKERS = ("<!-- scale:begin (bench/bench_swarm_scale.py) -->", "<!-- scale:end -->")
 
 
 def replace_marked(text: str, markers: tuple[str, str], section: str) -> str:
@@ -116,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
         w.writeheader()
         w.writerows(rows)
     _plot(rows, out / "scaling.png")
-    kept = marked((out / "scaling.md").read_text(), MULTIHOST_MARKERS) if (out / "scaling.md").exists() else ""
+    old = (out / "scaling.md").read_text() if (out / "scaling.md").exists() else ""
+    kept = "\n".join(m for m in (marked(old, SCALE_MARKERS), marked(old, MULTIHOST_MARKERS)) if m)
     (out / "scaling.md").write_text(_markdown(args, rows, failed) + (f"\n{kept}" if kept else ""))
     print((out / "scaling.md").read_text())
     return 1 if failed else 0

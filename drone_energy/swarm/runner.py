@@ -39,9 +39,16 @@ from drone_energy.swarm.transport import transport_env
 from drone_energy.swarm.verify import verify
 from drone_energy.swarm.verify_pads import write_pads_config
 
-#: Seconds between CPU/memory samples of the children while the run waits: peaks are of these samples, and the
-#: CPU of a child that exits on its own is its last sample (so up to this much CPU time short).
+#: Seconds between CPU/memory samples of the children while the run waits, at least; and per child (a sample
+#: reads its /proc smaps_rollup, maps and fds, a few ms each: 1,000 drones' 23 children sampled every 0.5 s
+#: cost 30 s of CPU). Peaks are of these samples, and the CPU of a child that exits on its own is its last
+#: sample (so up to one period of CPU short).
 SAMPLE_EVERY = 0.5
+SAMPLE_EVERY_PER_CHILD = 0.1
+
+
+def _sample_period(sup: Supervisor) -> float:
+    return max(SAMPLE_EVERY, SAMPLE_EVERY_PER_CHILD * len(sup.children))
 
 
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
@@ -146,7 +153,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
-            sup.sample(every=SAMPLE_EVERY)
+            sup.sample(every=_sample_period(sup))
             if multi:
                 multi.poll()
             for f in injector.crashed():
@@ -220,7 +227,7 @@ def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch
     told = [time.monotonic()]
 
     def graph_complete() -> bool:
-        sup.sample(every=SAMPLE_EVERY)
+        sup.sample(every=_sample_period(sup))
         count, missing = monitor.missing_endpoints()
         if count and time.monotonic() - told[0] > 10:
             told[0] = time.monotonic()
