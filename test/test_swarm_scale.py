@@ -30,15 +30,25 @@ def test_lean_group_nodes_have_only_their_drones_endpoints_and_decide(procs, pro
     def graph():
         return {f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()} & fqns
 
-    probe.wait(lambda: graph() == fqns, what="both lean nodes in the graph")
+    probe.wait(lambda: graph() == fqns, timeout=60.0, what="both lean nodes in the graph")
+
+    def endpoints(i: int) -> tuple[set[str], set[str]]:
+        ns = f"{prefix}{i}"
+        return ({name for name, _ in node.get_service_names_and_types_by_node("belief_node", ns)},
+                {name for name, _ in node.get_publisher_names_and_types_by_node("belief_node", ns)})
+
     for i in (3, 4):
-        services = {name for name, _ in node.get_service_names_and_types_by_node("belief_node", f"{prefix}{i}")}
+        # The node is listed before its endpoints are discovered: wait for the last ones it creates (its own
+        # topics and reset service come after anything rclpy's Node would add).
+        probe.wait(lambda i=i: f"{prefix}{i}/reset_mission" in endpoints(i)[0]
+                   and {f"{prefix}{i}/belief", f"{prefix}{i}/recharge_cmd"} <= endpoints(i)[1],
+                   timeout=60.0, what=f"drone {i}'s endpoints")
+        services, pubs = endpoints(i)
         assert services == {f"{prefix}{i}/reset_mission"}, services
-        pubs = {name for name, _ in node.get_publisher_names_and_types_by_node("belief_node", f"{prefix}{i}")}
-        assert "/rosout" not in pubs and {f"{prefix}{i}/belief", f"{prefix}{i}/recharge_cmd"} <= pubs, pubs
+        assert "/rosout" not in pubs, pubs
     beliefs = probe.collect(Float64MultiArray, f"{prefix}4/belief")
     battery = node.create_publisher(BatteryState, f"{prefix}4/battery_state", SIM_BATTERY_QOS)
-    probe.wait(lambda: battery.get_subscription_count() >= 1, what="drone 4's battery_state subscriber")
+    probe.wait(lambda: battery.get_subscription_count() >= 1, timeout=60.0, what="drone 4's battery_state subscriber")
     msg = BatteryState()
     fill_battery_state(msg, 1_000_000_000, 0.15, 14.0, frame_id="lean_4")
 
@@ -47,7 +57,7 @@ def test_lean_group_nodes_have_only_their_drones_endpoints_and_decide(procs, pro
         probe.spin(0.2)
         return beliefs
 
-    probe.wait(decided, what="a decision of a lean node")
+    probe.wait(decided, timeout=60.0, what="a decision of a lean node")
     b = parse_belief(beliefs[0])
     assert b["step"] == 0 and abs(b["reading"] - 15.0) < 1e-3  # the reading it decided on
     assert p.poll() is None
