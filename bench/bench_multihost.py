@@ -1,7 +1,7 @@
 """One swarm across simulated hosts, with and without radio faults, against the same swarm on one host.
 
     .venv/bin/python bench/bench_multihost.py [--drones 100] [--group 10] [--hosts 5] [--steps 50]
-        [--down-seconds 5] [--loss 20] [--write results/scaling.md]
+        [--down-seconds 10] [--loss 20] [--write results/scaling.md]
 
 Runs `drone-energy swarm --json --no-record` (real processes, each mission in a fresh runner process)
 four times on the same seed: on one host; on H hosts (network namespaces, needs root); on H hosts with
@@ -67,8 +67,9 @@ def table(rows: list[dict], args: argparse.Namespace) -> str:
         f"{args.steps} --down-seconds {args.down_seconds:g} --loss {args.loss:g}`: {args.drones} drones, "
         f"{args.group} per belief process, seed {args.seed}, lockstep, one mission per row on this 2-core "
         f"machine. Hosts are network namespaces on one bridge (swarm/hosts.py), every packet between them "
-        f"UDP over the veths; the faults hit host 1 from step {FAULT_STEP} for {args.down_seconds:g} s, while the "
-        "sim waits 1 s per step for a silent drone (`--step-timeout`).",
+        f"UDP over the veths; the faults hit host 1 from step {FAULT_STEP} for {args.down_seconds:g} s; with a fault "
+        "the sim waits 2 s for a step's decisions (`--step-timeout`), 1 s when only drones silent in the step before "
+        "are missing (`--silent-timeout`).",
         "",
         "| run | hosts | wall (s) | graph (s) | mission (s) | CPU (s) | PSS/drone (MiB) | drones on host 1 | "
         "predict-only steps per host-1 drone | predict-only steps elsewhere | stragglers | host 1 link (kB) | "
@@ -95,7 +96,7 @@ def main() -> None:
     ap.add_argument("--hosts", type=int, default=5)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--down-seconds", type=float, default=5.0)
+    ap.add_argument("--down-seconds", type=float, default=10.0)
     ap.add_argument("--loss", type=float, default=20.0, help="percent of host 1's packets dropped in the loss run")
     ap.add_argument("--write", metavar="FILE", help="put the table into FILE's multi-host section")
     args = ap.parse_args()

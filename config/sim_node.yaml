@@ -22,6 +22,8 @@
     start_stamp: -1.0
     # lockstep: seconds to wait for a step's decisions before reporting stragglers
     step_timeout: 5.0
+    # lockstep: when every drone still missing gave no decision for the previous step either, wait only this many seconds (0: step_timeout)
+    silent_timeout: 0.0
     # lockstep: re-send a step's reading to drones silent for this many seconds (0: never)
     resend_after: 0.5
     # seconds to wait for every belief_node (topics matched, reset service up)

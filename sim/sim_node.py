@@ -11,7 +11,10 @@ the wrong step).
 
 * lockstep: step t+1 is published as soon as every drone's decision for step t
   has arrived; readings are re-sent to silent drones after `resend_after` s,
-  and after `step_timeout` s the stragglers are reported and charge nothing.
+  and after `step_timeout` s the stragglers are reported and charge nothing
+  (after `silent_timeout` s instead when every drone still missing was a
+  straggler in the step before too: a drone out of radio range does not stall
+  the swarm for step_timeout s every step).
 * free: one step every 1/rate s; a decision that has not arrived by then
   counts as a straggler (charge 0).
 
@@ -72,6 +75,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("step_period", 1.0, "seconds of header.stamp between steps (the belief_nodes' step_period)", positive),
     Param("start_stamp", -1.0, "stamp (s) of step 0; negative: the system time when the mission starts"),
     Param("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers", positive),
+    Param("silent_timeout", 0.0, "lockstep: when every drone still missing gave no decision for the previous step "
+          "either, wait only this many seconds (0: step_timeout)", non_negative),
     Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)",
           non_negative),
     Param("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)", positive),
@@ -111,6 +116,8 @@ class SimNode(Node):
         self.period_ns = int(round(p["step_period"] * 1e9))
         self.start_stamp = p["start_stamp"]
         self.step_timeout = p["step_timeout"]
+        self.silent_timeout = p["silent_timeout"]
+        self.silent = np.zeros(self.n, dtype=bool)  # no decision for the previous step
         self.resend_after = p["resend_after"]
         self.result_file = p["result_file"]
         self.ack_timeout = p["ack_timeout"]
@@ -209,7 +216,10 @@ class SimNode(Node):
         elif self.state == "running" and self.mode == "lockstep":
             waited = now - self.published_at
             missing = np.flatnonzero(np.isnan(self.charges))
-            if waited > self.step_timeout:
+            limit = self.step_timeout
+            if self.silent_timeout > 0 and missing.size and self.silent[missing].all():
+                limit = min(limit, self.silent_timeout)
+            if waited > limit:
                 self._advance()
             elif self.resend_after > 0 and now - self.resent_at > self.resend_after:
                 for i in missing:
@@ -286,6 +296,7 @@ class SimNode(Node):
                 self.straggler_steps[i].append(t)
             names = ", ".join(self.names[i] for i in np.flatnonzero(missing))
             self.get_logger().warning(f"step {t}: no decision from {names}; they charge 0 this step")
+        self.silent = missing
         a = np.where(missing, 0.0, self.charges)
         level = self.plant.x.copy()
         if self.pads:  # a missing decision flies and charges nothing

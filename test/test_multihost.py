@@ -38,20 +38,20 @@ def _children(run: Path) -> dict[int, str]:
 
 
 def test_three_hosts_with_a_link_down_match_offline(tmp_path):
-    """Host 1's link goes down for 6 s: its drones miss those steps (predict-only, then the silence failsafe),
+    """Host 1's link goes down for 10 s: its drones miss those steps (predict-only, then the silence failsafe),
     the sim charges them nothing, the drones on host 2 never notice; afterwards host 1's drones carry on."""
     # 60 steps: the link goes down some steps after step 3 (the fault acts on the monitor's report, and a
     # 6-drone lockstep mission runs tens of steps per second), and the drones must fly on after it.
     record, run, steps = tmp_path / "bag", tmp_path / "run", 60
     code, s = _swarm("--drones", "6", "--hosts", "3", "--steps", str(steps), "--seed", "3", "--record-dir",
-                     str(record), "--run-dir", str(run), "--link-down", "1:3:6")
+                     str(record), "--run-dir", str(run), "--link-down", "1:3:10")
     assert code == 0, s["errors"]
     assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
     h = s["hosts"]
     assert h["hosts"] == 3 and h["drone_host"] == [1, 2, 1, 2, 1, 2] and h["transports"] == "UDPv4"
     assert s["discovery_server"].startswith(h["ground_address"] + ":")
     [event] = h["link_events"]
-    assert event["host"] == 1 and event["up_at"] - event["down_at"] >= 6.0
+    assert event["host"] == 1 and event["up_at"] - event["down_at"] >= 10.0
     sim = json.loads((run / "sim_result.json").read_text())["per_drone"]
     for r in s["per_drone"]:
         assert r["cost_match"] and r["replay_match"] and r["decisions_received"] == steps
@@ -112,6 +112,32 @@ def test_sigterm_removes_the_hosts(tmp_path):
     assert sorted(s["hosts"]["namespaces_removed"]) == sorted(ours)
     assert not set(ours) & set(hosts.run_namespaces())
     assert not any(pid_alive(p) for p in _children(run))
+
+
+def test_a_sigkilled_runner_leaves_namespaces_the_next_run_removes(tmp_path):
+    """kill -9 of the runner: its children die with it (parent-death signal through `ip netns exec`), its
+    namespaces stay, and the next `--hosts` run removes them (stale: their runner is gone)."""
+    run = tmp_path / "run"
+    proc = subprocess.Popen([*CLI, "--drones", "2", "--hosts", "3", "--steps", "400", "--no-record", "--run-dir",
+                             str(run), "--json"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not (run / "logs" / "sim_node.log").exists():
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        ours = [n for n in hosts.run_namespaces() if n.startswith(f"{hosts.NS_PREFIX}{proc.pid}-")]
+    finally:
+        proc.kill()
+        proc.wait()
+    assert len(ours) == 4 and set(ours) <= set(hosts.run_namespaces())
+    children = _children(run)
+    deadline = time.monotonic() + 30
+    while any(pid_alive(p) for p in children):
+        assert time.monotonic() < deadline, [children[p] for p in children if pid_alive(p)]
+        time.sleep(0.05)
+    code, s = _swarm("--drones", "2", "--hosts", "3", "--steps", "5", "--no-record", "--run-dir", str(tmp_path / "next"))
+    assert code == 0, s["errors"]
+    assert set(ours) <= set(s["hosts"]["stale_removed"]) and not set(ours) & set(hosts.run_namespaces())
 
 
 def test_hosts_refuses_localhost_discovery_and_too_few_processes():

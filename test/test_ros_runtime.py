@@ -282,3 +282,39 @@ def test_nodes_exit_0_on_a_signal_while_starting_and_while_waiting(procs, probe,
     sim = procs.start([exe("sim_node"), "--ros-args", "-p", "drones:=2", "-p", "namespace_prefix:=/nobody_"])
     probe.wait(lambda: "sim_node" in probe.node.get_node_names(), 30, "sim_node in the graph")
     assert procs.stop(sim, sig) == 0
+
+
+def test_a_silent_drone_stalls_each_step_only_for_silent_timeout(procs, table, tmp_path, probe):
+    """drone_1 (played by the test) is silent for steps 2-5, as out of radio range: the sim waits the full
+    step_timeout for step 2, then only silent_timeout for each step it stays silent; from step 6 it answers."""
+    drones, steps = 2, 9
+    # As the swarm runner starts it in lockstep: no wall-clock watchdog while the sim waits 3 s for drone_1.
+    node0 = start_belief_node(procs, "/drone_0", f"policy:={table}", "miss_after:=0.0", "max_lead_steps:=0.0")
+    readings = probe.collect(BatteryState, "/drone_1/battery_state", QoSProfile(depth=50))
+    belief_pub = probe.node.create_publisher(Float64MultiArray, "/drone_1/belief", 50)
+    probe.node.create_service(Trigger, "/drone_1/reset_mission", lambda req, res: setattr(res, "success", True) or res)
+    result = tmp_path / "result.json"
+    sim = procs.start([exe("sim_node"), "--ros-args", "-p", f"drones:={drones}", "-p", f"steps:={steps}",
+                       "-p", "step_timeout:=3.0", "-p", "silent_timeout:=0.3", "-p", "resend_after:=0.1",
+                       "-p", f"result_file:={result}"])
+    probe.wait(lambda: readings, 60, "the sim's first reading")
+    start = readings[0].header.stamp.sec * SEC + readings[0].header.stamp.nanosec
+    first_seen: dict[int, float] = {}
+
+    def seen(t: int) -> bool:
+        for m in readings:
+            k = round((m.header.stamp.sec * SEC + m.header.stamp.nanosec - start) / SEC)
+            first_seen.setdefault(k, time.monotonic())
+        return t in first_seen
+
+    for t in range(steps):
+        probe.wait(lambda t=t: seen(t), 30, f"the reading of step {t}")
+        if not 2 <= t <= 5:
+            belief_pub.publish(belief_msg(Decision(t, 50.0, True, 50.0, 1.0, 0.0, 0, False)))
+    out, _ = sim.communicate(timeout=60)
+    assert sim.returncode == 0, out
+    got = json.loads(result.read_text())["per_drone"]
+    assert got[1]["straggler_steps"] == [2, 3, 4, 5] and got[0]["stragglers"] == 0, out
+    assert first_seen[3] - first_seen[2] > 2.5  # step 2: drone_1 answered step 1, so the full step_timeout
+    assert first_seen[6] - first_seen[3] < 6.0  # steps 3-5: 3 x silent_timeout, not 3 x step_timeout (9 s)
+    assert procs.stop(node0, signal.SIGINT) == 0

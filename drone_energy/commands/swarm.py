@@ -31,7 +31,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=float, default=900.0, help="seconds for start-up plus mission (default 900)")
     p.add_argument("--step-timeout", type=float, default=None,
                    help="lockstep: seconds the sim waits for a drone's decision before it charges it nothing "
-                        "(default 60; 1 with --link-down/--link-loss, so a silent host slows each step by 1 s)")
+                        "(default 60; 2 with --link-down/--link-loss)")
+    p.add_argument("--silent-timeout", type=float, default=None,
+                   help="lockstep: the same wait when every drone still missing was silent in the step before too "
+                        "(default: --step-timeout; 1 with --link-down/--link-loss, so a cut-off host slows each "
+                        "step by 1 s)")
     p.add_argument("--run-dir", metavar="DIR", help="logs, policy table, sim result, summary (default: a temp dir)")
     p.add_argument("--kill-drone", action="append", default=[], metavar="I@STEP",
                    help="fault injection: SIGKILL drone I's process after it decided STEP (repeatable)")
@@ -109,7 +113,8 @@ def run(args: argparse.Namespace) -> int:
     opts = SwarmOptions(
         drones=args.drones, policy=args.policy, seed=args.seed, steps=args.steps, mode=args.mode, rate=args.rate,
         group=args.group, discovery=args.discovery, record_dir=record, config=args.config, timeout=args.timeout,
-        step_timeout=args.step_timeout if args.step_timeout is not None else (1.0 if links else 60.0),
+        step_timeout=args.step_timeout if args.step_timeout is not None else (2.0 if links else 60.0),
+        silent_timeout=args.silent_timeout if args.silent_timeout is not None else (1.0 if links else 0.0),
         hosts=args.hosts, link_faults=links, run_dir=args.run_dir, baseline=(args.baseline or [None])[0],
         other_baselines=args.baseline[1:], faults=_faults(args), pads=args.pads, charge_rate=args.charge_rate,
         wait_mode=args.wait_mode, allocator=args.allocator, pad_timeout=args.pad_timeout,

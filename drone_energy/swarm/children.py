@@ -74,6 +74,7 @@ def start_recorder(sup: Supervisor, out: str, env: dict) -> Child:
 def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, env: dict) -> Child:
     p = {"drones": opts.drones, "seed": opts.seed, "steps": steps, "mode": opts.mode, "config": opts.config or "''",
          "result_file": str(run_dir / "sim_result.json"), "step_timeout": opts.step_timeout,
+         "silent_timeout": opts.silent_timeout,
          "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX,
          # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers.
          "extra_subscribers": 1 + (1 if opts.record_dir else 0)}

@@ -52,6 +52,7 @@ class SwarmOptions:
     config: str | None = None
     timeout: float = 900.0  # seconds for start-up plus mission
     step_timeout: float = 60.0  # lockstep: seconds before the sim gives up on a drone for a step
+    silent_timeout: float = 0.0  # lockstep: the same for drones silent in the step before too (0: step_timeout)
     silence_steps: int = 5
     run_dir: str | None = None  # logs, table, results (default: a temporary directory)
     baseline: str | None = None  # a policy evaluated offline on the same draws, for comparison
