@@ -45,5 +45,8 @@
     diagnostics_period: 1.0
     # share charging pads through charger_node: ask for a pad when the policy wants a charge, wait, charge, release
     pad_client: false
-    # pad client: seconds a queued drone waits for the charger's answer before its fallback (land, keep asking)
+    # pad client: seconds a queued drone waits for the charger's answer (real time: its pads/status) before its
+    # fallback (land, keep asking)
     pad_timeout: 5.0
+    # pad client: lockstep, wait for each step's grant round (charger_node drones: N); false: real time
+    pad_rounds: false

@@ -29,10 +29,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from drone_energy.pads.allocator import Event
-from drone_energy.pads.rounds import GRANT_TOPIC, REQUEST_TOPIC
+from drone_energy.pads.rounds import GRANT_TOPIC, REQUEST_TOPIC, STATUS_TOPIC
 
-__all__ = ["GRANT_TOPIC", "PAD_QOS", "REQUEST_TOPIC", "VERBS", "PadMessage", "event_msg", "pad_service", "parse_event",
-           "parse_request", "request_msg", "status_msg"]
+__all__ = ["GRANT_TOPIC", "PAD_QOS", "REQUEST_TOPIC", "STATUS_TOPIC", "VERBS", "PadMessage", "event_msg",
+           "pad_service", "parse_event", "parse_request", "request_msg", "status_msg"]
 
 VERBS = ("request", "alive", "release", "none")
 #: Requests and grants are orders: reliable, never dropped by a busy reader.

@@ -97,8 +97,10 @@ PARAMETERS: tuple[Param, ...] = (
     Param("diagnostics_period", 1.0, "seconds between /diagnostics messages", at_least(0.05), dynamic=True),
     Param("pad_client", False, "share charging pads through charger_node (docs/guide/pads.md): ask for a pad when the "
           "policy wants a charge, wait, charge at the config's pads.charge_rate, release; needs a threshold policy"),
-    Param("pad_timeout", 5.0, "pad client: seconds a queued drone waits for the charger's answer before its fallback "
-          "(land on the waiting spot, keep asking)", positive),
+    Param("pad_timeout", 5.0, "pad client: seconds a queued drone waits for the charger's answer (real time: for its "
+          "pads/status) before its fallback (land on the waiting spot, keep asking)", positive),
+    Param("pad_rounds", False, "pad client: lockstep, wait for each step's grant round (a charger_node with drones: N, "
+          "as drone-energy swarm --pads runs it); false: real time, a grant applies from the next step"),
 )
 
 #: Rejection reasons counted in /diagnostics (`rejected_<reason>`): the reading's content, its stamp, the node.
@@ -173,7 +175,7 @@ class BeliefNode(Node):
         self.watchdog_min_wait_ns = int(round(min(0.05, period / 4) * 1e9))
         self.diag_timer = self.create_timer(p["diagnostics_period"], self.publish_diagnostics, clock=steady)
         if p["pad_client"]:
-            self.pad = PadLink(self, self.controller, p["pad_timeout"], self._publish_late, steady)
+            self.pad = PadLink(self, self.controller, p["pad_timeout"], self._publish_late, steady, p["pad_rounds"])
         # use_sim_time switched, sim time restarted, a jump of more than JUMP_STEPS steps: deadlines restart from now.
         self._jump = self.get_clock().create_jump_callback(
             JumpThreshold(min_forward=Duration(nanoseconds=JUMP_STEPS * self.period_ns),
@@ -415,6 +417,7 @@ class BeliefNode(Node):
         values.update({f"rejected_{k}": v for k, v in self.rejected.items()})
         if self.pad is not None:
             values.update({"pad_mode": ("fly", "queued", "on_pad")[self.controller.mode],
+                           "pad_granted": self.controller.grant_ready,  # real time: used by the next step
                            **{f"pad_{k}": v for k, v in self.pad.counts.items()}})
         if self.steps.offset_ns is not None:
             values["stamp_offset"] = self.steps.offset_ns / 1e9  # node clock - stamp of a prompt reading (s)

@@ -1,7 +1,13 @@
 """belief_node's pad client over ROS (`pad_client: true`): the charger protocol around
 `pads.onboard.PadController` (the logic, ROS-free); messages in msg_adapters/pads.py.
 
-Per step: the controller's `begin` says what to tell charger_node (`request`, `alive`,
+Two ways to meet charger_node: `rounds` (lockstep, `pad_rounds: true`, a charger with
+`drones: N`) waits for each step's round answer, as below; real time (`pad_rounds: false`,
+a charger with `drones: 0`) never waits: a queued drone sends its request every step and
+a grant applies from the next step; the charger counts as unreachable when its
+`/pads/status` (1 Hz) has been silent for `pad_timeout` s, and a queued drone then lands.
+
+Lockstep, per step: the controller's `begin` says what to tell charger_node (`request`, `alive`,
 `none`, tagged with the step); a queued drone's decision waits for the round's answer
 (`grant` or `queued`), re-sending its request every `RESEND` s (an answer lost before
 the subscriptions matched is sent again by the charger), and after `pad_timeout` s
@@ -20,12 +26,12 @@ import math
 import time
 from collections.abc import Callable
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from drone_energy.onboard import Decision
-from drone_energy.pads.client import FLY, GROUND_STEP, HOVER_STEP, PAD
+from drone_energy.pads.client import FLY, GROUND_STEP, HOVER_STEP, PAD, WAIT
 from drone_energy.pads.onboard import PadController
-from msg_adapters.pads import GRANT_TOPIC, PAD_QOS, REQUEST_TOPIC, parse_event, request_msg
+from msg_adapters.pads import GRANT_TOPIC, PAD_QOS, REQUEST_TOPIC, STATUS_TOPIC, parse_event, request_msg
 
 #: Seconds between repeats of an unanswered request (the first one may precede the match), and between the
 #: heartbeats (`alive`, tagged with the last step decided) of a drone on a pad or in the queue between steps:
@@ -35,12 +41,14 @@ RESEND = 0.5
 
 class PadLink:
     def __init__(self, node, controller: PadController, timeout: float, publish: Callable[[Decision], None],
-                 clock) -> None:
-        self.node, self.ctl, self.timeout, self.publish = node, controller, timeout, publish
+                 clock, rounds: bool = True) -> None:
+        self.node, self.ctl, self.timeout, self.publish, self.rounds = node, controller, timeout, publish, rounds
         ns = node.get_namespace()
         self.drone = ns if ns != "/" else node.get_fully_qualified_name()
         self.pub = node.create_publisher(DiagnosticStatus, REQUEST_TOPIC, PAD_QOS)
         node.create_subscription(DiagnosticStatus, GRANT_TOPIC, self.on_event, PAD_QOS)
+        node.create_subscription(DiagnosticArray, STATUS_TOPIC, self.on_status, 10)
+        self.status_at = time.monotonic()  # the charger's last status (a grace period from start-up)
         node.create_timer(0.05, self.on_timer, clock=clock)
         self.pending_since: float | None = None  # monotonic time the open step began waiting
         self.sent_at = 0.0
@@ -65,6 +73,15 @@ class PadLink:
         if verb != "request":
             self._send(verb, step)
             return self._finish(False)
+        if not self.rounds:  # real time: a grant that came since the last step, else queued (or landed)
+            self._send(verb, step)
+            if self.ctl.take_grant():
+                return self._finish(True)
+            silent = time.monotonic() - self.status_at > self.timeout
+            if silent and not self.ctl.c.landed[0]:
+                self.node.get_logger().warning(f"step {step}: no pads/status from charger_node for pad_timeout "
+                                               f"{self.timeout:g} s: landing on the waiting spot (still asking)")
+            return self._fallback() if silent else self._finish(False)
         if self.unreachable:
             self._send(verb, step)
             return self._fallback()
@@ -97,7 +114,12 @@ class PadLink:
         if e.kind in ("grant", "queued") and self.unreachable:
             self.unreachable = False
             self.node.get_logger().info("charger_node answers again: waiting for its grants")
-        if e.kind in ("grant", "queued") and self.busy and e.step == self.ctl.step:
+        if e.kind == "grant" and not self.rounds:
+            if self.ctl.hold_grant():
+                return  # used by the next step
+            self.counts["returned_grants"] += 1
+            self.pub.publish(request_msg("release", self.drone, step=max(e.step, 0)))
+        elif e.kind in ("grant", "queued") and self.busy and e.step == self.ctl.step:
             self.publish(self._finish(e.kind == "grant"))
         elif e.kind == "grant" and not (self.busy and e.step == self.ctl.step) and self.ctl.mode != PAD:
             # a grant for a step we already decided without it (the fallback): give the pad back
@@ -110,11 +132,17 @@ class PadLink:
         elif e.kind == "rejected":
             self.node.get_logger().error(f"charger_node rejected our message: {e.reason}")
 
+    def on_status(self, msg) -> None:
+        self.status_at = time.monotonic()
+
     def on_timer(self) -> None:
         now = time.monotonic()
         if self.pending_since is None or not self.busy:
             if self.ctl.mode != FLY and self.ctl.step > 0 and now - self.sent_at > RESEND:
-                self._send("alive", self.ctl.step - 1)
+                # real time, queued: `request` again (it refreshes, or re-queues a request the charger lost
+                # or dropped); in rounds a repeated request asks for the round's answer again: `alive` there
+                queued = self.ctl.mode == WAIT and not self.rounds
+                self._send("request" if queued else "alive", self.ctl.step - 1)
             return
         if now - self.pending_since > self.timeout:
             self.unreachable = True

@@ -13,6 +13,10 @@ A step comes in two halves around the charger's answer:
   `release` says the drone leaves its pad at the end of this step (take-off, or a grant
   declined because its target is already met): the node then sends `release`.
 
+In real time (a charger granting whenever a pad is free, no rounds) a queued drone does not
+wait for an answer: `finish(take_grant())` uses a grant that arrived before the step
+(`hold_grant`), else the drone stays queued this step.
+
 `finish(False, land=True)` is the fallback when the charger does not answer (none heard
 within the node's `pad_timeout`, or nobody subscribed to requests): the queued drone lands
 on its waiting spot (consumes nothing, as wait_mode ground) and keeps asking every step;
@@ -77,6 +81,7 @@ class PadController:
         self.c = PadClients(self.params, self.pads, (1,))
         self.missed_in_a_row = 0
         self._open: tuple[float, bool, bool] | None = None  # (reading, accepted, failsafe) of a begun step
+        self._grant_ready = False  # real time: a grant that came between steps, used by the next one
 
     @property
     def step(self) -> int:
@@ -121,8 +126,25 @@ class PadController:
         return PadDecision(self.c.t - 1, y, accepted, mean, var, float(s.charge[0]), self.missed_in_a_row, failsafe,
                            kind, float(s.bought[0]), declined or kind == TAKEOFF_STEP)
 
+    def hold_grant(self) -> bool:
+        """Real time (a charger granting whenever a pad is free): a grant that arrived between steps is
+        used by the next step (`take_grant`); False if we are not queued (give the pad back)."""
+        if self.mode != WAIT or self._open is not None:
+            return False
+        self._grant_ready = True
+        return True
+
+    @property
+    def grant_ready(self) -> bool:
+        return self._grant_ready
+
+    def take_grant(self) -> bool:
+        ready, self._grant_ready = self._grant_ready, False
+        return ready
+
     def revoke(self) -> bool:
         """The charger took our pad back: queue again (True if we were on a pad)."""
+        self._grant_ready = False
         if self.mode != PAD:
             return False
         self.c.mode[0], self.c.steps_left[0], self.c.remaining[0] = WAIT, 0, 0.0

@@ -25,7 +25,7 @@ from drone_energy.pads.allocator import Event, PadAllocator
 
 ROUND_VERBS = ("request", "alive", "none")
 #: Where drones (in their namespaces) reach a charger_node in the root namespace (msg_adapters/pads.py).
-REQUEST_TOPIC, GRANT_TOPIC = "/pads/request", "/pads/grant"
+REQUEST_TOPIC, GRANT_TOPIC, STATUS_TOPIC = "/pads/request", "/pads/grant", "/pads/status"
 
 
 @dataclass

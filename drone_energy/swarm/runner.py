@@ -94,7 +94,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
                   "max_risk": 0.0}
         if opts.pads:
-            common.update(pad_client=True, pad_timeout=opts.pad_timeout)
+            common.update(pad_client=True, pad_timeout=opts.pad_timeout, pad_rounds=True)
         if opts.mode == "lockstep":
             # Stamps start at START_STAMP (long past) and only number the steps, at whatever pace the sim
             # keeps (it waits for a restarted drone, or races ahead): the wall-clock watchdog and the
