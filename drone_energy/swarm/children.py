@@ -55,8 +55,9 @@ def start_belief(sup: Supervisor, first: int, count: int, common: dict, env: dic
     if group == 1:
         argv = [sys.executable, "-m", "drone_energy.nodes.belief_node", *args, "-r", f"__ns:={PREFIX}{first}"]
         return sup.start(f"belief_{first}", argv, env=env)
+    # --lean: a group's nodes have only their drone's topics and reset service (belief_group's doc)
     argv = [sys.executable, "-m", "drone_energy.nodes.belief_group", "--first", str(first), "--count", str(count),
-            "--prefix", PREFIX, *args]
+            "--prefix", PREFIX, "--lean", *args]
     return sup.start(f"belief_group_{first}-{first + count - 1}", argv, env=env)
 
 
@@ -75,8 +76,9 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
     p = {"drones": opts.drones, "seed": opts.seed, "steps": steps, "mode": opts.mode, "config": opts.config or "''",
          "result_file": str(run_dir / "sim_result.json"), "step_timeout": opts.step_timeout,
          "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX,
-         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers.
-         "extra_subscribers": 1 + (1 if opts.record_dir else 0)}
+         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers; of battery_state
+         # the monitor reads drone 0's only.
+         "extra_subscribers": 1 + (1 if opts.record_dir else 0), "extra_battery_subscribers": 1 if opts.record_dir else 0}
     if opts.pads:
         p["pads"] = True
     if opts.mode == "lockstep":

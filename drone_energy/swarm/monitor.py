@@ -2,9 +2,11 @@
 
     python -m drone_energy.swarm.monitor --drones N --fd FD --want JSON [--announce]
 
-It subscribes to every drone's `belief`, `true_level` and `battery_state`, watches the ROS
-graph for the endpoints `--want` names, and (`--announce`) before the sim starts announces the
-sim's topics (publishing nothing), so the recorder is subscribed to them before step 0.
+It subscribes to every drone's `belief` and `true_level` (and drone 0's `battery_state`, for the
+time of the first reading), waits until its own `belief` readers have matched every drone's
+publisher (matched counts, O(drones)), watches the ROS graph for the endpoints `--want` names (the
+recorder's, when there is one: none without), and (`--announce`) before the sim starts announces
+the sim's topics (publishing nothing), so the recorder is subscribed to them before step 0.
 
 Being a child, it takes ROS_DOMAIN_ID, the discovery range and the discovery server from the
 environment the runner gives it, like every other child: the runner never changes its own
@@ -14,7 +16,8 @@ array a line, in arrival order:
     ["belief", drone, {field: value}]      every belief message (parsed, msg_adapters.runtime)
     ["truth", drone, {field: value}]       every true_level message
     ["first_reading", monotonic_s]         arrival of the first battery_state (CLOCK_MONOTONIC is system-wide)
-    ["missing", [endpoint, ...]]           the graph's missing endpoints, whenever that list changes
+    ["missing", count, [endpoint, ...]]    how many endpoints the graph still lacks and the first 20, whenever
+                                           the count changes
     ["bad", text]                          a message that did not parse
 
 The runner writes `drop_announcers` lines to the socket; at end of file the monitor exits.
@@ -34,7 +37,8 @@ from functools import partial
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import BatteryState
@@ -46,6 +50,8 @@ from msg_adapters.runtime import parse_belief, parse_true_level
 
 #: How often the graph is checked while the runner waits for it (s).
 GRAPH_PERIOD = 0.1
+#: Most seconds a line waits in the buffer before it goes to the runner.
+FLUSH_PERIOD = 0.01
 
 
 class MonitorNode(Node):
@@ -56,7 +62,13 @@ class MonitorNode(Node):
         self.send = send
         self.first_reading_sent = False
         self.drop_requested = threading.Event()
-        self.last_missing: list[str] | None = None
+        self.last_missing: int | None = None
+        # (drone, topic) pairs not seen yet; "" is our own belief reader's match. Only these are
+        # checked again: polling every drone x topic every GRAPH_PERIOD was most of this process's
+        # CPU at 500 drones (docs/guide/swarm.md "Scaling").
+        # An absolute topic (the charger's /pads/*) is the swarm's: one entry, drone -1.
+        self.pending: list[tuple[int, str]] = [(-1, t) for t in want if t.startswith("/")] + [
+            (i, t) for i in range(n) for t in (*(t for t in want if not t.startswith("/")), "")]
         deep = QoSProfile(depth=1000)
         self.announcers = []
         self.belief_subs = []
@@ -67,8 +79,10 @@ class MonitorNode(Node):
             # transient local: the sim's first true_level reaches us even if we match its writer late
             self.create_subscription(Float64MultiArray, f"{ns}/true_level", partial(self._on_truth, i),
                                      QoSProfile(depth=1000, durability=TRUTH_QOS.durability))
-            self.create_subscription(BatteryState, f"{ns}/battery_state", partial(self._on_battery, i),
-                                     qos_profile_sensor_data)
+            if i == 0:
+                # Only the first reading's arrival matters here: one drone's, raw (no BatteryState is built).
+                self.create_subscription(BatteryState, f"{ns}/battery_state", partial(self._on_battery, i),
+                                         qos_profile_sensor_data, raw=True)
             if announce:
                 # the sim's own QoS, so the recorder subscribes exactly as it would to the sim
                 self.announcers.append(self.create_publisher(BatteryState, f"{ns}/battery_state", SIM_BATTERY_QOS))
@@ -87,29 +101,26 @@ class MonitorNode(Node):
         except ValueError as exc:
             self.send(["bad", f"drone {i} true_level: {exc}"])
 
-    def _on_battery(self, i: int, msg: BatteryState) -> None:
+    def _on_battery(self, i: int, msg: bytes) -> None:
         if not self.first_reading_sent:
             self.first_reading_sent = True
             self.send(["first_reading", time.monotonic()])
 
-    def missing_endpoints(self) -> list[str]:
-        """Drones whose topics lack publishers or subscribers: want[topic] = (min publishers, min subscribers);
-        an absolute topic (leading /) is counted once, for the whole swarm."""
-        out = []
-        for topic, (pubs, subs) in self.want.items():  # an absolute topic is the swarm's (the charger's /pads/*)
-            if topic.startswith("/") and (self.count_publishers(topic) < pubs or self.count_subscribers(topic) < subs):
-                out.append(topic)
-        for i in range(self.n):
-            ns = f"{PREFIX}{i}"
-            for topic, (pubs, subs) in self.want.items():
-                if topic.startswith("/"):
-                    continue
-                if self.count_publishers(f"{ns}/{topic}") < pubs or self.count_subscribers(f"{ns}/{topic}") < subs:
-                    out.append(f"{ns}/{topic}")
+    def _present(self, i: int, topic: str) -> bool:
+        if not topic:
             # The graph lists a publisher before our reader has matched it; a belief sent in between is lost to us.
-            if self.belief_subs[i].get_publisher_count() < 1 and f"{ns}/belief" not in out:
-                out.append(f"{ns}/belief (not matched by the monitor)")
-        return out
+            return self.belief_subs[i].get_publisher_count() >= 1
+        pubs, subs = self.want[topic]
+        name = topic if topic.startswith("/") else f"{PREFIX}{i}/{topic}"
+        return self.count_publishers(name) >= pubs and self.count_subscribers(name) >= subs
+
+    def missing_endpoints(self) -> list[str]:
+        """Drones' topics that lack publishers or subscribers (want[topic] = (min publishers, min subscribers); an
+        absolute topic (leading /) is counted once, for the whole swarm), or whose belief our reader has not
+        matched. An endpoint once there stays there while the graph is awaited."""
+        self.pending = [(i, t) for i, t in self.pending if not self._present(i, t)]
+        return [t if t.startswith("/") else f"{PREFIX}{i}/{t}" if t else f"{PREFIX}{i}/belief (not matched by the monitor)"
+                for i, t in self.pending]
 
     def _check_graph(self) -> None:
         if self.drop_requested.is_set():  # the graph is complete: stop checking, stop announcing
@@ -119,9 +130,9 @@ class MonitorNode(Node):
             self.announcers = []
             return
         missing = self.missing_endpoints()
-        if missing != self.last_missing:
-            self.last_missing = missing
-            self.send(["missing", missing])
+        if len(missing) != self.last_missing:
+            self.last_missing = len(missing)
+            self.send(["missing", len(missing), missing[:20]])
 
 
 def _read_commands(sock: socket.socket, node: MonitorNode, done: threading.Event) -> None:
@@ -143,21 +154,31 @@ def main(argv: list[str] | None = None) -> int:
     out = sock.makefile("w")
     lock = threading.Lock()
 
+    flushed = [time.monotonic()]
+
     def send(item: list[Any]) -> None:
         with lock:
             out.write(json.dumps(item) + "\n")
-            out.flush()
+
+    def flush() -> None:
+        # Lines go out at most FLUSH_PERIOD after they are written: one write per message (1,500 a step at
+        # 500 drones) was a tenth of this process's CPU.
+        if time.monotonic() - flushed[0] >= FLUSH_PERIOD:
+            with lock:
+                out.flush()
+            flushed[0] = time.monotonic()
 
     want = {k: (int(v[0]), int(v[1])) for k, v in json.loads(args.want).items()}
     rclpy.init()
     node = MonitorNode(args.drones, args.announce, want, send)
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()  # 3 subscriptions per drone: no per-wake-up wait-set rebuild (recipe.run_node)
     executor.add_node(node)
     done = threading.Event()
     threading.Thread(target=_read_commands, args=(sock, node, done), daemon=True).start()
     try:
         while not done.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=FLUSH_PERIOD)
+            flush()
     except (KeyboardInterrupt, ExternalShutdownException, BrokenPipeError):
         pass
     finally:

@@ -35,8 +35,13 @@ from drone_energy.swarm.monitor_link import MonitorLink
 from drone_energy.swarm.multihost import ROS_ENV, MultiHost, require_hosts
 from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
 from drone_energy.swarm.report import SwarmSummary
+from drone_energy.swarm.transport import transport_env
 from drone_energy.swarm.verify import verify
 from drone_energy.swarm.verify_pads import write_pads_config
+
+#: Seconds between CPU/memory samples of the children while the run waits: peaks are of these samples, and the
+#: CPU of a child that exits on its own is its last sample (so up to this much CPU time short).
+SAMPLE_EVERY = 0.5
 
 
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
@@ -83,10 +88,13 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
             _, address = start_discovery_server(sup, **({"host": multi.ground_address} if multi else {}))
             s.discovery_server = address
         # Every child gets its environment explicitly; this process's own stays as it is.
-        env = child_env(os.environ, domain, address)
+        # Shared memory sized for a swarm's bursts (swarm/transport.py), unless the user (or multi-host, UDP
+        # between the hosts) chose a transport.
+        transport = transport_env({**os.environ, **(ROS_ENV if multi else {})}, run_dir)
+        env = {**child_env(os.environ, domain, address), **transport}
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
-        graph_env = child_env(os.environ, domain, address, super_client=True)
+        graph_env = {**child_env(os.environ, domain, address, super_client=True), **transport}
         if multi:
             env.update(ROS_ENV)
             graph_env.update(ROS_ENV)
@@ -112,10 +120,12 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
                        for i in range(first, first + count)}
         recorder = start_recorder(sup, opts.record_dir, graph_env) if opts.record_dir else None
         charger = start_charger(sup, opts, env) if opts.pads else None
-        rec = 1 if recorder else 0
-        want = {"belief": (1, 1 + rec), "battery_state": (0, 2 + rec)}
-        if recorder:
-            want.update({"recharge_cmd": (1, 1), "true_level": (0, 2)})
+        # Graph counts only for the recorder's (and the charger's) endpoints: without them, the monitor's own
+        # matched counts (its belief readers) and the sim's (battery_state, true_level) are the whole wait,
+        # O(drones); polling the graph for every drone's topics was the part of start-up that grew fastest
+        # (docs/guide/swarm.md "Scaling").
+        want = {"belief": (1, 2), "battery_state": (0, 2), "recharge_cmd": (1, 1), "true_level": (0, 2)} \
+            if recorder else {}
         if charger:  # every drone's pad client and the charger see each other
             want.update({REQUEST_TOPIC: (opts.drones, 1), GRANT_TOPIC: (1, opts.drones)})
         monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
@@ -133,7 +143,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
-            sup.sample()
+            sup.sample(every=SAMPLE_EVERY)
             if multi:
                 multi.poll()
             for f in injector.crashed():
@@ -207,19 +217,19 @@ def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch
     told = [time.monotonic()]
 
     def graph_complete() -> bool:
-        sup.sample()
-        missing = monitor.missing_endpoints()
-        if missing and time.monotonic() - told[0] > 10:
+        sup.sample(every=SAMPLE_EVERY)
+        count, missing = monitor.missing_endpoints()
+        if count and time.monotonic() - told[0] > 10:
             told[0] = time.monotonic()
-            say(f"graph: {len(missing)} endpoints missing, e.g. {', '.join(missing[:3])}")
-        return not missing
+            say(f"graph: {count} endpoints missing, e.g. {', '.join(missing[:3])}")
+        return not count
 
     try:
         sup.wait_until(graph_complete, timeout, "the ROS graph (every node's publishers and subscribers)",
                        interval=0.1, watch=watch)
     except TimeoutError as exc:
-        missing = monitor.missing_endpoints()
-        raise TimeoutError(f"{exc}; still missing {len(missing)}: {', '.join(missing[:8])}") from None
+        count, missing = monitor.missing_endpoints()
+        raise TimeoutError(f"{exc}; still missing {count}: {', '.join(missing[:8])}") from None
 
 
 def _sim_result(sim: Child, run_dir: Path, errors: list[str]) -> dict | None:
