@@ -10,7 +10,9 @@ matched to the step by the `step` field, so a late command is never applied to
 the wrong step).
 
 * lockstep: step t+1 is published as soon as every drone's decision for step t
-  has arrived; readings are re-sent to silent drones after `resend_after` s,
+  has arrived; readings are re-sent to silent drones after `resend_after` s
+  (then after twice as long each time within the step, up to 4 x resend_after:
+  1,000 drones re-sent every 0.5 s flooded a loaded machine),
   and after `step_timeout` s the stragglers are reported and charge nothing
   (after `silent_timeout` s instead when every drone still missing was a
   straggler in the step before too: a drone out of radio range does not stall
@@ -77,13 +79,15 @@ PARAMETERS: tuple[Param, ...] = (
     Param("step_timeout", 5.0, "lockstep: seconds to wait for a step's decisions before reporting stragglers", positive),
     Param("silent_timeout", 0.0, "lockstep: when every drone still missing gave no decision for the previous step "
           "either, wait only this many seconds (0: step_timeout)", non_negative),
-    Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never)",
+    Param("resend_after", 0.5, "lockstep: re-send a step's reading to drones silent for this many seconds (0: never); "
+          "then after twice as long each time, up to 4 x this",
           non_negative),
     Param("wait_for_nodes", 60.0, "seconds to wait for every belief_node (topics matched, reset service up)", positive),
     Param("reset_nodes", True, "call each drone's reset_mission service before step 0 and after the last step (its "
           "watchdog then stops)"),
     Param("extra_subscribers", 0, "subscribers besides the belief_node (a recorder, a monitor) that every drone's "
           "battery_state and true_level must have matched before step 0", non_negative),
+    Param("extra_battery_subscribers", -1, "the same for battery_state alone (-1: extra_subscribers)", at_least(-1)),
     Param("result_file", "", "write the mission result as JSON here (empty: print only)"),
     Param("ack_timeout", 3.0, "at the end, seconds to wait until every reliable subscriber (a recorder) has "
           "acknowledged the last true_level and battery_state (exiting drops unacknowledged samples)", non_negative),
@@ -133,9 +137,14 @@ class SimNode(Node):
         self.reset_clients = [self.create_client(Trigger, f"{ns}/reset_mission") for ns in self.names]
         self.reset_nodes = p["reset_nodes"]
         self.extra_subscribers = p["extra_subscribers"]
+        extra_battery = p["extra_battery_subscribers"]
+        self.battery_readers = 1 + (self.extra_subscribers if extra_battery < 0 else extra_battery)
+        self.pending = list(range(self.n))  # drones not matched yet (_not_ready)
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
         self.late = np.zeros(self.n, dtype=np.int64)
+        self.resent = 0  # readings re-sent to drones silent for resend_after s
+        self.resent_steps = 0  # steps that needed a re-send
         self.charges = np.full(self.n, np.nan)
         self.messages: list[BatteryState] = []
         self.readings = np.zeros(self.n)
@@ -153,15 +162,18 @@ class SimNode(Node):
 
     # ------------------------------------------------------------ start-up
 
+    def _ready(self, i: int) -> bool:
+        return (self.battery_pubs[i].get_subscription_count() >= self.battery_readers
+                and self.truth_pubs[i].get_subscription_count() >= self.extra_subscribers
+                and self.belief_subs[i].get_publisher_count() >= 1
+                and (not self.reset_nodes or self.reset_clients[i].service_is_ready()))
+
     def _not_ready(self) -> list[str]:
-        out = []
-        for i, ns in enumerate(self.names):
-            if (self.battery_pubs[i].get_subscription_count() < 1 + self.extra_subscribers
-                    or self.truth_pubs[i].get_subscription_count() < self.extra_subscribers
-                    or self.belief_subs[i].get_publisher_count() < 1
-                    or (self.reset_nodes and not self.reset_clients[i].service_is_ready())):
-                out.append(ns)
-        return out
+        """The drones not matched yet. Only those still pending are checked again (a tick every 20 ms
+        over 1,000 drones' four counts cost more than the mission): a drone once matched stays so
+        during start-up, and one that does not shows as a straggler."""
+        self.pending = [i for i in self.pending if not self._ready(i)]
+        return [self.names[i] for i in self.pending]
 
     def _report_waiting(self) -> None:
         """Every 10 s of start-up: what is still missing (a start-up that hangs says why)."""
@@ -174,7 +186,7 @@ class SimNode(Node):
             i = self.names.index(missing[0])
             self.get_logger().info(
                 f"waiting for {len(missing)} drones, e.g. {missing[0]}: battery_state subscribers "
-                f"{self.battery_pubs[i].get_subscription_count()}/{1 + self.extra_subscribers}, true_level subscribers "
+                f"{self.battery_pubs[i].get_subscription_count()}/{self.battery_readers}, true_level subscribers "
                 f"{self.truth_pubs[i].get_subscription_count()}/{self.extra_subscribers}, belief publishers "
                 f"{self.belief_subs[i].get_publisher_count()}/1, reset service "
                 f"{'ready' if self.reset_clients[i].service_is_ready() else 'not ready'}")
@@ -221,10 +233,16 @@ class SimNode(Node):
                 limit = min(limit, self.silent_timeout)
             if waited > limit:
                 self._advance()
-            elif self.resend_after > 0 and now - self.resent_at > self.resend_after:
+            elif self.resend_after > 0 and now - self.resent_at > self.resend_wait:
                 for i in missing:
                     self.battery_pubs[i].publish(self.messages[i])
                 self.resent_at = now
+                self.resend_wait = min(2 * self.resend_wait, 4 * self.resend_after)
+                self.resent += len(missing)
+                self.resent_steps += 1
+                self.get_logger().info(f"step {self.plant.t}: {len(missing)} decisions missing after {waited:.2f} s; "
+                                       f"reading re-sent, e.g. to {self.names[missing[0]]}",
+                                       throttle_duration_sec=10.0)
 
     def _start(self) -> None:
         start = self.start_stamp if self.start_stamp >= 0 else time.time()
@@ -253,6 +271,7 @@ class SimNode(Node):
             fill_battery_state(msg, stamp, fraction[i], voltage[i], frame_id=self.names[i].strip("/"))
             self.messages.append(msg)
         self.published_at = self.resent_at = time.monotonic()
+        self.resend_wait = self.resend_after
         for pub, msg in zip(self.battery_pubs, self.messages, strict=True):
             pub.publish(msg)
 
@@ -349,7 +368,7 @@ class SimNode(Node):
                 row.update(wait_steps=int(p.wait_steps[i]), pad_steps=int(p.pad_steps[i]))
         self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,
                        "model_hash": self.params.hash(), "mean_discounted_cost": float(p.discounted.mean()),
-                       "per_drone": drones}
+                       "resent_readings": self.resent, "resent_steps": self.resent_steps, "per_drone": drones}
         lines = [f"mission done: {self.n} drones, {p.steps} steps, seed {self.seed}",
                  f"{'drone':<10} {'disc. cost':>12} {'failures':>9} {'critical':>9} {'recharges':>10} {'stragglers':>11}"]
         for d in drones:
@@ -371,7 +390,8 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(SimNode, "sim_node", argv, PARAMETERS, __doc__)
+    # The events executor: one node, but 4 entities per drone in its wait set (recipe.run_node).
+    return run_node(SimNode, "sim_node", argv, PARAMETERS, __doc__, events=True)
 
 
 if __name__ == "__main__":
