@@ -40,9 +40,10 @@ def _children(run: Path) -> dict[int, str]:
 def test_three_hosts_with_a_link_down_match_offline(tmp_path):
     """Host 1's link goes down for 10 s: its drones miss those steps (predict-only, then the silence failsafe),
     the sim charges them nothing, the drones on host 2 never notice; afterwards host 1's drones carry on."""
-    # 60 steps: the link goes down some steps after step 3 (the fault acts on the monitor's report, and a
-    # 6-drone lockstep mission runs tens of steps per second), and the drones must fly on after it.
-    record, run, steps = tmp_path / "bag", tmp_path / "run", 60
+    # 300 steps: the link goes down some steps after step 3 (the fault acts on the monitor's report, and a
+    # 6-drone lockstep mission runs tens of steps per second: 50 steps later on a loaded machine), and the
+    # drones must fly on after it.
+    record, run, steps = tmp_path / "bag", tmp_path / "run", 300
     code, s = _swarm("--drones", "6", "--hosts", "3", "--steps", str(steps), "--seed", "3", "--record-dir",
                      str(record), "--run-dir", str(run), "--link-down", "1:3:10")
     assert code == 0, s["errors"]
@@ -81,7 +82,7 @@ def test_three_hosts_with_a_link_down_match_offline(tmp_path):
 
 def test_packet_loss_on_a_host_matches_offline(tmp_path):
     """40 % of host 1's packets dropped for 5 s: lost readings are predict-only steps, late decisions charge 0."""
-    code, s = _swarm("--drones", "4", "--hosts", "3", "--steps", "40", "--seed", "4", "--no-record",
+    code, s = _swarm("--drones", "4", "--hosts", "3", "--steps", "300", "--seed", "4", "--no-record",
                      "--run-dir", str(tmp_path / "run"), "--link-loss", "1:2:5:40")
     assert code == 0, s["errors"]
     assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
@@ -91,7 +92,7 @@ def test_packet_loss_on_a_host_matches_offline(tmp_path):
 
 def test_sigterm_removes_the_hosts(tmp_path):
     run = tmp_path / "run"
-    proc = subprocess.Popen([*CLI, "--drones", "2", "--hosts", "3", "--steps", "400", "--no-record", "--run-dir",
+    proc = subprocess.Popen([*CLI, "--drones", "2", "--hosts", "3", "--steps", "5000", "--no-record", "--run-dir",
                              str(run), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -114,11 +115,18 @@ def test_sigterm_removes_the_hosts(tmp_path):
     assert not any(pid_alive(p) for p in _children(run))
 
 
+def test_a_mission_that_ends_during_an_outage_says_so(tmp_path):
+    code, s = _swarm("--drones", "2", "--hosts", "2", "--steps", "8", "--no-record", "--run-dir", str(tmp_path / "run"),
+                     "--link-down", "1:0:600", "--step-timeout", "0.5", "--silent-timeout", "0.2")
+    assert code == 1 and any("still down when the mission ended" in e for e in s["errors"]), s["errors"]
+    assert s["hosts"]["link_events"][0]["up_at"] is not None
+
+
 def test_a_sigkilled_runner_leaves_namespaces_the_next_run_removes(tmp_path):
     """kill -9 of the runner: its children die with it (parent-death signal through `ip netns exec`), its
     namespaces stay, and the next `--hosts` run removes them (stale: their runner is gone)."""
     run = tmp_path / "run"
-    proc = subprocess.Popen([*CLI, "--drones", "2", "--hosts", "3", "--steps", "400", "--no-record", "--run-dir",
+    proc = subprocess.Popen([*CLI, "--drones", "2", "--hosts", "3", "--steps", "5000", "--no-record", "--run-dir",
                              str(run), "--json"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60

@@ -132,6 +132,20 @@ class MultiHost:
                     self.active.remove((f, event))
                     self.say(f"host {f.host}'s link restored after {now - event.down_at:.1f} s")
 
+    def finish(self) -> list[str]:
+        """At the mission's end: the faults still active or never started, as errors (their drones' last
+        decisions, or the fault itself, are missing); the links are restored."""
+        with self.lock:
+            out = [f"host {f.host}'s link was still {'lossy' if f.loss else 'down'} when the mission ended: its "
+                   "drones never took the steps they missed (a longer --steps, or an earlier or shorter fault)"
+                   for f, _ in self.active]
+            out += [f"link fault {f} never started: the mission ended before step {f.step}" for f in self.pending]
+            for f, event in self.active:
+                self._set(f, down=False)
+                event.up_at = time.monotonic() - self.t0
+            self.active, self.pending = [], []
+        return out
+
     def _set(self, f: LinkFault, down: bool) -> None:
         if f.loss:
             self.topology.set_loss(f.host, f.loss if down else 0.0)

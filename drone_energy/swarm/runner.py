@@ -152,6 +152,8 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
                     say(f"drone {f.drone} restarted from its belief at step {s.restarts[-1].restored_step - 1}")
             time.sleep(0.05)
         injector.crashed()  # a victim that died on the last step
+        if multi:
+            s.errors.extend(multi.finish())
         for c in injector.killed:
             c.killed = True
         if monitor.first_reading_at is not None:
