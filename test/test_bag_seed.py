@@ -96,4 +96,4 @@ def test_unusable_missions_are_skipped_with_a_reason(tmp_path, capsys):
     assert [e.complete for e in s.episodes] == [False, True] and s.transitions == 29 + 50
     assert main(["train", "--obs", "mean", "--episodes", "10", "--seed-from-bag", str(tmp_path),
                  "--no-progress", "--out", str(tmp_path / "x")]) == 2
-    assert "no .mcap files" in capsys.readouterr().err
+    assert "no .mcap or .db3 files" in capsys.readouterr().err
