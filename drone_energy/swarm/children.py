@@ -55,8 +55,9 @@ def start_belief(sup: Supervisor, first: int, count: int, common: dict, env: dic
     if group == 1:
         argv = [sys.executable, "-m", "drone_energy.nodes.belief_node", *args, "-r", f"__ns:={PREFIX}{first}"]
         return sup.start(f"belief_{first}", argv, env=env)
+    # --lean: a group's nodes have only their drone's topics and reset service (belief_group's doc)
     argv = [sys.executable, "-m", "drone_energy.nodes.belief_group", "--first", str(first), "--count", str(count),
-            "--prefix", PREFIX, *args]
+            "--prefix", PREFIX, "--lean", *args]
     return sup.start(f"belief_group_{first}-{first + count - 1}", argv, env=env)
 
 
@@ -75,8 +76,9 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
     p = {"drones": opts.drones, "seed": opts.seed, "steps": steps, "mode": opts.mode, "config": opts.config or "''",
          "result_file": str(run_dir / "sim_result.json"), "step_timeout": opts.step_timeout,
          "wait_for_nodes": opts.timeout, "namespace_prefix": PREFIX,
-         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers.
-         "extra_subscribers": 1 + (1 if opts.record_dir else 0)}
+         # Step 0 waits until the monitor (and the recorder) have matched the sim's publishers; of battery_state
+         # the monitor reads drone 0's only.
+         "extra_subscribers": 1 + (1 if opts.record_dir else 0), "extra_battery_subscribers": 1 if opts.record_dir else 0}
     if opts.pads:
         p["pads"] = True
     if opts.mode == "lockstep":
@@ -88,10 +90,11 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
 
 def start_charger(sup: Supervisor, opts: SwarmOptions, env: dict) -> Child:
     """charger_node in lockstep rounds of the swarm's drones (docs/guide/pads.md)."""
-    # Leases and requests outlive any lockstep step: a drone is only taken for dead when the sim gives up on it.
+    # Pad clients beat every 0.5 s between steps: a lease of 2-5 s spots a dead holder. A round gives up on a
+    # silent drone before the sim does (step_timeout), so the live drones' answers still make the step.
+    lease = min(max(2.0, opts.step_timeout), 5.0)
     p = {"pads": opts.pads, "allocator": opts.allocator, "drones": opts.drones, "config": opts.config or "''",
-         "lease_timeout": opts.step_timeout, "request_timeout": opts.step_timeout, "round_timeout": opts.step_timeout,
-         "tick_period": 0.05}
+         "lease_timeout": lease, "request_timeout": lease, "round_timeout": opts.step_timeout / 2, "tick_period": 0.05}
     return sup.start("charger_node", [sys.executable, "-m", "drone_energy.nodes.charger_node", *ros_args(p)], env=env)
 
 
