@@ -79,7 +79,16 @@ nav:
       - reference/index.md
       - Command line: reference/cli.md
       - Nodes: reference/nodes.md
-      - Python API: reference/api.md
+      - Python API:
+          - reference/api/index.md
+          - reference/api/core.md
+          - reference/api/pads.md
+          - reference/api/swarm.md
+          - reference/api/autopilot.md
+          - reference/api/learn.md
+          - reference/api/logs.md
+          - reference/api/experiments.md
+          - reference/api/msg_adapters.md
       - File formats: reference/file-formats.md
   - Results:
       - results/index.md

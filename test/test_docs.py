@@ -55,10 +55,17 @@ def test_site_builds_strict_with_every_page(site):
                  "tutorials/simulate-swarm/index.html", "tutorials/autopilot/index.html",
                  "tutorials/calibrate/index.html", "results/table2/index.html"):
         assert (site / page).is_file(), page
-    api = (site / "reference/api/index.html").read_text()
-    for module in ("drone_energy.model", "drone_energy.belief", "drone_energy.solver", "drone_energy.policies",
-                   "drone_energy.evaluate", "drone_energy.onboard", "msg_adapters.battery"):
-        assert f'id="{module}"' in api, module
+    sys.path.insert(0, str(REPO / "docs" / "_hooks"))
+    import docgen
+
+    pages = {g: (site / f"reference/api/{g}/index.html").read_text() for g in docgen.API_GROUPS}
+    index = (site / "reference/api/index.html").read_text()
+    for module in docgen.api_modules():  # every module on the page of its part, and listed in the index
+        assert f'id="{module}"' in pages[docgen.api_group(module)], module
+        assert f"<code>{module}</code>" in index, module
+    for module, group in (("drone_energy.model", "core"), ("drone_energy.pads.sim", "pads"),
+                          ("drone_energy.swarm.runner", "swarm"), ("msg_adapters.battery", "msg_adapters")):
+        assert docgen.api_group(module) == group
 
 
 def _commands(prog: str, parser: argparse.ArgumentParser):

@@ -406,20 +406,56 @@ def api_modules() -> list[str]:
     return out
 
 
-def api_page() -> str:
+#: API pages: the core's top-level modules, then one page per sub-package, then msg_adapters.
+API_GROUPS = {
+    "core": ("The core: model, belief, solver, policies, evaluation, safety, fitting, bags (no ROS, torch "
+             "or pymavlink)", "drone_energy"),
+    "pads": ("Shared charging pads: spec, simulator, policies, the pad client", "drone_energy.pads"),
+    "swarm": ("The swarm runner: options, children, monitor, hosts, verification, report", "drone_energy.swarm"),
+    "autopilot": ("The MAVLink bridge's logic: recharge cycle, screening, failsafe, sites", "drone_energy.autopilot"),
+    "learn": ("DDPG: networks, replay buffer, training", "drone_energy.learn"),
+    "logs": ("Missions from flight logs", "drone_energy.logs"),
+    "experiments": ("The paper's tables and figures, and the frontier, pads and scaling experiments",
+                    "drone_energy.experiments"),
+    "msg_adapters": ("ROS message and MAVLink conversions, log readers", "msg_adapters"),
+}
+
+
+def api_group(module: str) -> str:
+    """The API page of a module: its sub-package's, or core for drone_energy's top-level modules."""
+    for group, (_, package) in API_GROUPS.items():
+        if package != "drone_energy" and (module == package or module.startswith(package + ".")):
+            return group
+    return "core"
+
+
+def api_index() -> str:
     out = [
         "# Python API",
         "",
         "Generated from the docstrings (mkdocstrings) of every module in `drone_energy/` and "
-        "`msg_adapters/`, except the ROS nodes and the CLI (see [Nodes](nodes.md) and "
-        "[Command line](cli.md)). The core (model, belief, solver, policies, evaluate, onboard, fit, "
-        "bag, mission, replay) imports no ROS, torch or pymavlink.",
+        "`msg_adapters/`, except the ROS nodes and the CLI (see [Nodes](../nodes.md) and "
+        "[Command line](../cli.md)), one page per part:",
         "",
+        "| page | what | modules |",
+        "|---|---|---|",
     ]
+    modules = api_modules()
+    for group, (what, _) in API_GROUPS.items():
+        mine = [m for m in modules if api_group(m) == group]
+        out.append(f"| [{group}]({group}.md) | {what} | {', '.join(f'`{m}`' for m in mine)} |")
+    return "\n".join(out) + "\n"
+
+
+def api_page(group: str) -> str:
+    what, _ = API_GROUPS[group]
+    out = [f"# Python API: {group}", "", f"{what}. [All parts](index.md).", ""]
     for name in api_modules():
-        out += [f"::: {name}", "    options:", "      show_submodules: false", ""]
+        if api_group(name) == group:
+            out += [f"::: {name}", "    options:", "      show_submodules: false", ""]
     return "\n".join(out)
 
 
 #: Generated page path (relative to docs/) -> function returning its Markdown.
-PAGES = {"reference/cli.md": cli_page, "reference/nodes.md": nodes_page, "reference/api.md": api_page}
+PAGES = {"reference/cli.md": cli_page, "reference/nodes.md": nodes_page, "reference/api/index.md": api_index,
+         **{f"reference/api/{g}.md": (lambda g=g: api_page(g)) for g in API_GROUPS}}
