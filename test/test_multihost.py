@@ -49,7 +49,7 @@ def test_three_hosts_with_a_link_down_match_offline(tmp_path):
     assert code == 0, s["errors"]
     assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
     h = s["hosts"]
-    assert h["hosts"] == 3 and h["drone_host"] == [1, 2, 1, 2, 1, 2] and h["transports"] == "UDPv4"
+    assert h["hosts"] == 3 and h["drone_host"] == [1, 2, 1, 2, 1, 2] and h["transports"].startswith("UDPv4 only")
     assert s["discovery_server"].startswith(h["ground_address"] + ":")
     [event] = h["link_events"]
     assert event["host"] == 1 and event["up_at"] - event["down_at"] >= 10.0

@@ -6,8 +6,10 @@ hosts, and the radio faults. The runner's glue around swarm/hosts.py; no ROS.
   A restarted drone runs on its old host.
 * Environment: every child finds the others through the discovery server at the ground host's address
   (ROS_DISCOVERY_SERVER), with discovery range SUBNET (LOCALHOST would whitelist loopback only), and
-  Fast DDS' built-in transports cut to UDPv4: its shared-memory transport works across network
-  namespaces (one /dev/shm), and traffic that skips the veth would make a link fault invisible.
+  a Fast DDS profile with UDPv4 as the only transport: its shared-memory transport works across
+  network namespaces (one /dev/shm), and traffic that skips the veth would make a link fault
+  invisible. The profile also asks for 4 MiB socket buffers (a swarm's lockstep burst overflows
+  the default ones).
 * Link faults (`LinkFault`): when the monitor sees the first decision for the fault's step, the host's
   link goes down (`Topology.set_link`), or starts dropping packets at random (`loss`); `poll()` restores
   it after `seconds`. The sim waits `step_timeout` for the silent drones each step and charges them
@@ -23,6 +25,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from drone_energy.errors import ConfigError
 from drone_energy.swarm import hosts
@@ -31,8 +34,35 @@ from drone_energy.swarm.options import LinkFault, SwarmOptions, groups
 #: The names the runner gives belief processes (swarm/children.py): the first number is a drone on them.
 _BELIEF_NAME = re.compile(r"^belief(?:_group)?_(\d+)")
 
-#: ROS / Fast DDS settings of every child of a multi-host run (besides the discovery server address).
-ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+#: Socket buffers Fast DDS asks for on every UDP socket: the kernel's rmem_max / wmem_max here (the
+#: default, 208 KiB, overflows in a lockstep burst: 500 drones on 5 hosts took 178 s of mission, not 17).
+UDP_BUFFER_BYTES = 4 * 2**20
+
+#: UDPv4 as the only transport (no shared memory across the namespaces), with those buffers.
+UDP_PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>hosts_udp</transport_id>
+        <type>UDPv4</type>
+        <sendBufferSize>{UDP_BUFFER_BYTES}</sendBufferSize>
+        <receiveBufferSize>{UDP_BUFFER_BYTES}</receiveBufferSize>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="drone_energy_hosts" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>hosts_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <sendSocketBufferSize>{UDP_BUFFER_BYTES}</sendSocketBufferSize>
+        <listenSocketBufferSize>{UDP_BUFFER_BYTES}</listenSocketBufferSize>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
 
 
 @dataclass
@@ -78,12 +108,16 @@ def drone_hosts(opts: SwarmOptions) -> list[int]:
 class MultiHost:
     """The topology of one run; `create()` in the runner's try, `close()` in its finally (always)."""
 
-    def __init__(self, opts: SwarmOptions, octet: int, say: Callable[[str], None]) -> None:
+    def __init__(self, opts: SwarmOptions, octet: int, say: Callable[[str], None], run_dir: Path) -> None:
         self.say = say
+        self.profile = run_dir / "fastdds_hosts_transport.xml"
+        #: ROS / Fast DDS settings of every child (besides the discovery server address): discovery range
+        #: SUBNET (LOCALHOST whitelists loopback), the UDP-only transport profile.
+        self.env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTRTPS_DEFAULT_PROFILES_FILE": str(self.profile)}
         self.topology = hosts.Topology(opts.hosts, octet=octet % 256)
         self.drone_host = drone_hosts(opts)
         self.report = HostsReport(opts.hosts, self.topology.subnet, self.topology.ground.address, self.drone_host,
-                                  ROS_ENV["FASTDDS_BUILTIN_TRANSPORTS"])
+                                  f"UDPv4 only, socket buffers {UDP_BUFFER_BYTES // 2**20} MiB")
         self.pending = sorted(opts.link_faults, key=lambda f: f.step)
         self.active: list[tuple[LinkFault, LinkEvent]] = []
         self.lock = threading.Lock()
@@ -94,6 +128,7 @@ class MultiHost:
         if self.report.stale_removed:
             self.say(f"removed {len(self.report.stale_removed)} namespaces left by crashed runs")
         self.topology.create()
+        self.profile.write_text(UDP_PROFILE)
         self.t0 = time.monotonic()
         self.say(f"{self.topology.hosts.__len__()} hosts on {self.topology.subnet}: ground "
                  f"{self.topology.ground.address}, drones on hosts 1..{len(self.topology.hosts) - 1}")

@@ -32,7 +32,7 @@ from drone_energy.swarm.children import (
 )
 from drone_energy.swarm.faults import FaultInjector
 from drone_energy.swarm.monitor_link import MonitorLink
-from drone_energy.swarm.multihost import ROS_ENV, MultiHost, require_hosts
+from drone_energy.swarm.multihost import MultiHost, require_hosts
 from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
 from drone_energy.swarm.report import SwarmSummary
 from drone_energy.swarm.transport import transport_env
@@ -71,7 +71,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         pad_requests(policy)  # a policy without (s, S) thresholds: a one-line error before anything starts
     server = use_server(opts)
     domain, domain_claim = claim_domain()
-    multi = MultiHost(opts, domain, say) if opts.hosts > 1 else None
+    multi = MultiHost(opts, domain, say, run_dir) if opts.hosts > 1 else None
     sup = Supervisor(run_dir / "logs", place=multi.place if multi else None)
     monitor: MonitorLink | None = None
     s = SwarmSummary(
@@ -90,14 +90,14 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         # Every child gets its environment explicitly; this process's own stays as it is.
         # Shared memory sized for a swarm's bursts (swarm/transport.py), unless the user (or multi-host, UDP
         # between the hosts) chose a transport.
-        transport = transport_env({**os.environ, **(ROS_ENV if multi else {})}, run_dir)
+        transport = transport_env({**os.environ, **(multi.env if multi else {})}, run_dir)
         env = {**child_env(os.environ, domain, address), **transport}
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
         graph_env = {**child_env(os.environ, domain, address, super_client=True), **transport}
         if multi:
-            env.update(ROS_ENV)
-            graph_env.update(ROS_ENV)
+            env.update(multi.env)
+            graph_env.update(multi.env)
         # max_risk 0: the nodes warn at the eps their table records (none for the paper's dp), as offline.
         common = {"config": opts.config or "''", "policy": node_policy, "silence_steps": opts.silence_steps,
                   "max_risk": 0.0}
@@ -182,13 +182,15 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     except (TimeoutError, RuntimeError, OSError, ConfigError) as exc:  # every failure ends in the same teardown
         s.errors.append(str(exc))
     finally:
-        sup.sample()
-        if monitor is not None:
-            monitor.close()
-        stop = sup.stop_all(order=stop_order(sup))
-        if multi:
-            s.hosts = multi.close()
-        domain_claim.close()
+        try:
+            sup.sample()
+            if monitor is not None:
+                monitor.close()
+            stop = sup.stop_all(order=stop_order(sup))
+        finally:  # a second signal during the stop (`timeout` relays its own to the group) still removes the hosts
+            if multi:
+                s.hosts = multi.close()
+            domain_claim.close()
     s.teardown_seconds, s.teardown_sigkilled, s.shm_files_removed = stop.seconds, stop.killed, len(stop.shm_removed)
     s.processes = process_stats(sup)
     if opts.record_dir and Path(opts.record_dir).is_dir():
