@@ -53,6 +53,7 @@ class PadLink:
         self.pending_since: float | None = None  # monotonic time the open step began waiting
         self.sent_at = 0.0
         self.unreachable = False  # no answer within pad_timeout: land at once until the charger answers again
+        self.granted_step = -1  # lockstep: the round whose grant we used (a repeated answer of it is no new grant)
         self.counts = {"grants": 0, "queued_steps": 0, "fallbacks": 0, "revokes": 0, "returned_grants": 0}
 
     @property
@@ -120,7 +121,11 @@ class PadLink:
             self.counts["returned_grants"] += 1
             self.pub.publish(request_msg("release", self.drone, step=max(e.step, 0)))
         elif e.kind in ("grant", "queued") and self.busy and e.step == self.ctl.step:
+            if e.kind == "grant":
+                self.granted_step = e.step
             self.publish(self._finish(e.kind == "grant"))
+        elif e.kind == "grant" and e.step == self.granted_step:
+            pass  # the charger answered a repeat of our request again: the pad is already ours (or released)
         elif e.kind == "grant" and not (self.busy and e.step == self.ctl.step) and self.ctl.mode != PAD:
             # a grant for a step we already decided without it (the fallback): give the pad back
             self.counts["returned_grants"] += 1
@@ -162,3 +167,5 @@ class PadLink:
         if self.ctl.mode != FLY:
             self.pub.publish(request_msg("release", self.drone, step=max(self.ctl.step - 1, 0)))
         self.pending_since = None
+        self.unreachable = False
+        self.granted_step = -1
