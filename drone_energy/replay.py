@@ -15,6 +15,12 @@ cost is reported, and each step's recorded cost is checked against
 Steps missing from the recording (lost messages) are counted as gaps; the
 controller is re-synchronized on the next recorded belief.
 
+A pad client's mission (its belief messages carry `pad_mode`, docs/guide/pads.md)
+is replayed through `pads.onboard.PadController` with the `pads:` parameters given,
+the charger's answers taken from the recorded decisions (`PadController.replay`);
+after a gap its pad state cannot be re-synchronized and the replay of that
+mission stops there (a note says so).
+
 On a recording without belief messages (another planner's or a pilot's
 flight: missions from readings, `drone_energy.logs`), `what_if` runs our
 controller on the recorded readings and sets what it would have done beside
@@ -41,6 +47,9 @@ from drone_energy.fit import smooth
 from drone_energy.mission import DroneLog, Mission, missions
 from drone_energy.model import ModelParams, next_level, step_cost
 from drone_energy.onboard import DroneController
+from drone_energy.pads.client import HOVER_STEP, PadPlant, PadStep
+from drone_energy.pads.onboard import PadController
+from drone_energy.pads.params import PadParams
 from drone_energy.policies import Policy
 
 #: At most this many mismatch descriptions are kept per mission.
@@ -82,12 +91,18 @@ def _same(a: float, b: float) -> bool:
 
 
 def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_steps: int = 5,
-                   percents: set[float] | None = None) -> MissionResult:
+                   percents: set[float] | None = None, pads: PadParams | None = None) -> MissionResult:
     res = MissionResult(m.namespace, m.index, m.steps, commands_recorded=bool(m.commands),
                         readings_checked=percents is not None)
-    ctl = DroneController(params, policy, silence_steps=silence_steps)
+    pad_client = bool(m.beliefs) and math.isfinite(m.beliefs[0].get("pad_mode", math.nan))
+    ctl = PadController(params, pads or PadParams(), policy, silence_steps) if pad_client else \
+        DroneController(params, policy, silence_steps=silence_steps)
     for k, b in enumerate(m.beliefs):
         step = int(b["step"])
+        if step != ctl.step and pad_client:
+            res.gaps += step - ctl.step if step > ctl.step else 1
+            res.note(f"step {ctl.step}: recording jumps to step {step}; a pad client's replay stops there")
+            break
         if step != ctl.step:
             res.gaps += step - ctl.step if step > ctl.step else 1
             res.note(f"step {ctl.step}: recording jumps to step {step}")
@@ -98,7 +113,7 @@ def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_step
                 ctl.step = step
         accepted = bool(b["accepted"])
         reading = float(b["reading"]) if accepted else None
-        d = ctl.decide(reading)
+        d = ctl.replay(reading, b["pad_mode"], b["bought"]) if pad_client else ctl.decide(reading)
         got = (d.mean, d.var, d.charge, float(d.failsafe), float(d.accepted))
         want = (b["mean"], b["variance"], b["charge"], b["failsafe"], b["accepted"])
         if not all(_same(x, y) for x, y in zip(got, want, strict=True)):
@@ -112,7 +127,7 @@ def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_step
             res.reading_mismatches += 1
             res.note(f"step {step}: reading {reading!r} is no recorded BatteryState's decoded percent")
     if m.truth:
-        _cost(m, params, res)
+        _cost(m, params, res, pads)
     return res
 
 
@@ -123,9 +138,10 @@ def _resync(params: ModelParams, prev: dict[str, float], step: int) -> tuple[flo
     return mean, prev["variance"] + params.sd_consumption**2 * gap, 0.0 if gap else prev["charge"]
 
 
-def step_costs(m: Mission, params: ModelParams) -> tuple[np.ndarray, np.ndarray]:
+def step_costs(m: Mission, params: ModelParams, pads: PadParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per recorded step (the order of m.beliefs): the cost recorded with the ground truth, and
-    `model.step_cost` on the recorded level x_t, charge a_t and consumption D_t = x_t + a_t - x_{t+1}.
+    `model.step_cost` on the recorded level x_t, charge a_t and consumption D_t = x_t + a_t - x_{t+1}
+    (a pad client's step: `pads.client.PadPlant` with its pad_mode and purchase, `pads` default PadParams()).
 
     The second is NaN where D_t cannot be recovered (no next level, or a level floored at 0);
     both are NaN where no ground truth was recorded.
@@ -141,14 +157,28 @@ def step_costs(m: Mission, params: ModelParams) -> tuple[np.ndarray, np.ndarray]
         recorded[i] = t["cost"]
         if nxt is not None and nxt["level"] > 0:
             x, a = t["level"], b["charge"]
-            model[i] = float(step_cost(params, x, a, x + a - nxt["level"]))
+            if math.isfinite(b.get("pad_mode", math.nan)):
+                model[i] = _pad_step_cost(params, pads or PadParams(), x, b, nxt["level"])
+            else:
+                model[i] = float(step_cost(params, x, a, x + a - nxt["level"]))
     return recorded, model
 
 
-def _cost(m: Mission, params: ModelParams, res: MissionResult) -> None:
+def _pad_step_cost(params: ModelParams, pads: PadParams, x: float, b: dict[str, float], x_next: float) -> float:
+    """A pad client's step cost from the recorded levels: the consumption d = x + a - x_next as the D that
+    gives it (hovering: d / hover_factor), through the simulator's plant."""
+    kind, a = int(b["pad_mode"]), b["charge"]
+    d = x + a - x_next
+    D = d / pads.hover_factor if kind == HOVER_STEP and pads.hover_factor > 0 else d
+    step = PadStep(np.array([a]), np.array([kind], dtype=np.int8), np.array([b["bought"]]))
+    cost, _ = PadPlant(params, pads, np.array([x])).apply(step, np.array([D]))
+    return float(cost[0])
+
+
+def _cost(m: Mission, params: ModelParams, res: MissionResult, pads: PadParams | None = None) -> None:
     truth = {int(t["step"]): t for t in m.truth}
     res.cost = float(sum(params.discount**s * t["cost"] for s, t in truth.items()))
-    recorded, model = step_costs(m, params)
+    recorded, model = step_costs(m, params, pads)
     for b, want, got in zip(m.beliefs, model, recorded, strict=True):
         if math.isnan(want):
             continue  # the consumption of this step is not recoverable from the levels
@@ -159,14 +189,16 @@ def _cost(m: Mission, params: ModelParams, res: MissionResult) -> None:
 
 
 def replay(logs: dict[str, DroneLog], params: ModelParams, policy: Policy, silence_steps: int = 5,
-           percents_of: Callable[[DroneLog], set[float]] | None = None) -> list[MissionResult]:
+           percents_of: Callable[[DroneLog], set[float]] | None = None,
+           pads: PadParams | None = None) -> list[MissionResult]:
     """Replay every mission; `percents_of(log)`: the percents the node could have read from the drone's
-    recorded BatteryState messages (`msg_adapters.logs.rosbag.decoded_percents`; None: not checked)."""
+    recorded BatteryState messages (`msg_adapters.logs.rosbag.decoded_percents`; None: not checked);
+    `pads`: the pad parameters of pad clients' missions (default: PadParams())."""
     out: list[MissionResult] = []
     for log in logs.values():
         percents = percents_of(log) if percents_of is not None and log.battery else None
         for m in missions(log):
-            out.append(replay_mission(m, params, policy, silence_steps, percents))
+            out.append(replay_mission(m, params, policy, silence_steps, percents, pads))
     return out
 
 

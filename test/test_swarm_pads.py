@@ -3,22 +3,33 @@ the offline check is the core pads simulator on the same draws."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 from test_swarm import _swarm
 
 
 def test_queued_pads_mission_matches_the_pads_simulator(tmp_path):
     # 4 drones, 2 pads, slow charging (5 %/step): drones queue for the pads; grouped 2 per process (belief_group)
+    bag, run = tmp_path / "bag", tmp_path / "run"
     code, s = _swarm("--drones", "4", "--group", "2", "--pads", "2", "--charge-rate", "5", "--allocator", "priority",
-                     "--steps", "30", "--policy", "static:40,90", "--no-record", "--run-dir", str(tmp_path / "run"))
+                     "--steps", "30", "--policy", "static:40,90", "--record-dir", str(bag), "--run-dir", str(run))
     assert code == 0, s["errors"]
     assert s["decisions_match"] and s["total_cost"] == s["offline_total_cost"]
-    assert all(r["cost"] == r["offline_cost"] and r["stragglers"] == 0 for r in s["per_drone"])
+    assert all(r["cost"] == r["offline_cost"] and r["replay_match"] and r["stragglers"] == 0 for r in s["per_drone"])
     pads = s["pads"]
     assert pads["drones_waited"] >= 1 and pads["wait_steps"] == pads["offline_wait_steps"] > 0  # queueing happened
     assert pads["grants"] == pads["offline_grants"] > 0 and pads["max_wait"] == pads["offline_max_wait"]
     assert pads["utilization"] == pads["offline_utilization"]
     assert s["total_cost"] > s["baseline"]["total_cost"]  # sharing two slow pads costs more than instant charging
     assert {c["name"]: c["returncode"] for c in s["processes"]["children"]}["charger_node"] == 0
+    # the bag replays through the pad client with the run's config (its pads: section): every decision, every cost
+    replay = subprocess.run([sys.executable, "-m", "drone_energy.cli", "replay", str(bag), "--policy", "static:40,90",
+                             "--config", str(run / "config.yaml"), "--json"], capture_output=True, text=True, timeout=120)
+    r = json.loads(replay.stdout)
+    assert replay.returncode == 0 and r["mismatches"] == 0 and r["steps"] == 4 * 30
+    assert all(m["cost_mismatches"] == 0 and m["cost_steps"] == 29 for m in r["per_mission"])
 
 
 def test_a_dead_charger_lands_the_queued_drones(tmp_path):
@@ -27,6 +38,7 @@ def test_a_dead_charger_lands_the_queued_drones(tmp_path):
                      "--no-record", "--kill-charger-at", "8", "--pad-timeout", "1", "--run-dir", str(tmp_path / "run"))
     assert code == 1 and s["fault_killed"] == ["charger_node"]
     assert all(r["decisions_received"] == 30 for r in s["per_drone"])  # the mission went on
+    assert all(r["replay_match"] for r in s["per_drone"])  # the landings are the client's documented fallback
     # killed when drone 0's decision for step 8 arrives: step 8's round may be cut short, earlier ones are not
     assert s["mismatched_drones"] and all(s["per_drone"][i]["first_mismatch_step"] >= 8 for i in s["mismatched_drones"])
     pads = s["pads"]

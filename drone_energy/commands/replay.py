@@ -43,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{path}: published {n} messages in {seconds:.2f} s (rate x{args.rate:g})")
         return 0
     from drone_energy import mission, replay
+    from drone_energy.pads.params import load_pads
     from msg_adapters.logs.rosbag import decoded_percents
 
     if args.silence_steps < 1:
@@ -55,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
         return run_what_if(args, rec, params, policy, start)
     logs = mission.load(args.recordings)
     ocv = recordings.read_options(args).ocv
-    results = replay.replay(logs, params, policy, args.silence_steps, lambda log: decoded_percents(log, ocv))
+    results = replay.replay(logs, params, policy, args.silence_steps, lambda log: decoded_percents(log, ocv),
+                            load_pads(args.config))  # a pad client's mission: the config's pads: section
     seconds = time.perf_counter() - start
     steps = sum(r.steps for r in results)
     bad = sum(r.mismatches for r in results)

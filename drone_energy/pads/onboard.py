@@ -39,7 +39,7 @@ import numpy as np
 from drone_energy.errors import ConfigError
 from drone_energy.model import FULL, ModelParams
 from drone_energy.onboard import Decision
-from drone_energy.pads.client import FLY, PAD, TAKEOFF_STEP, WAIT, PadClients
+from drone_energy.pads.client import FLY, FLY_STEP, GROUND_STEP, HOVER_STEP, PAD, TAKEOFF_STEP, WAIT, PadClients
 from drone_energy.pads.params import PadParams
 from drone_energy.pads.policies import TableRequests
 
@@ -141,6 +141,19 @@ class PadController:
     def take_grant(self) -> bool:
         ready, self._grant_ready = self._grant_ready, False
         return ready
+
+    def replay(self, reading: float | None, kind: float, bought: float) -> PadDecision:
+        """One recorded step again (`drone-energy replay`, the swarm check): the reading the node used and
+        what the charger told it, as its recorded decision shows - a grant where a charge was bought or
+        where a queued drone left the queue (a declined grant), the fallback where it waited on the ground
+        though queued drones hover, a revoke where a drone on a pad is recorded queued or buying anew."""
+        if self.mode == PAD and (kind in (HOVER_STEP, GROUND_STEP) or bought > 0):
+            self.revoke()
+        self.begin(reading)
+        queued = self.mode == WAIT
+        granted = bought > 0 or (queued and kind in (FLY_STEP, TAKEOFF_STEP))
+        land = queued and not granted and kind == GROUND_STEP and self.pads.wait_mode == "air"
+        return self.finish(granted, land)
 
     def revoke(self) -> bool:
         """The charger took our pad back: queue again (True if we were on a pad)."""

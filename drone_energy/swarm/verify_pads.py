@@ -6,8 +6,9 @@ pad rule (`pads.policies.TableRequests`), the same allocator order and the ROS g
 readings (`gauge_channel`). Every drone's every decision - the charge added, what it does
 (`pad_mode`: fly, hover, ground, pad, take-off) and the charge bought at each grant - must
 equal the simulator's, and so must its cost (sim_node runs the same `pads.client.PadPlant`).
-A replay of the recorded readings alone cannot check a pad client (its steps also depend on
-the grants), so `replay_match` is the offline match here. The baseline column is the same
+`replay_match`: the recorded readings and the charger's answers as the decisions show them,
+through a fresh `pads.onboard.PadController` (`PadController.replay`, what `drone-energy replay`
+does with a bag), give the very decisions the node published. The baseline column is the same
 policy with instant charging and no pad limit (`evaluate.simulate`): what sharing the pads costs.
 """
 
@@ -25,6 +26,7 @@ from drone_energy.evaluate import draw, simulate
 from drone_energy.figures import mission_record
 from drone_energy.model import ModelParams
 from drone_energy.pads.client import GROUND_STEP, HOVER_STEP
+from drone_energy.pads.onboard import PadController
 from drone_energy.pads.params import PadParams, load_pads
 from drone_energy.pads.policies import TableRequests
 from drone_energy.pads.sim import PadSim, draw_swarms
@@ -64,6 +66,15 @@ def _series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
     return np.array([d[t].get(key, np.nan) if t in d else np.nan for t in range(steps)], dtype=float)
 
 
+def _replays(params, pp, policy, silence_steps, reading, mean, var, charge, kinds, bought) -> bool:
+    ctl = PadController(params, pp, policy, silence_steps)
+    for t in range(len(reading)):
+        d = ctl.replay(None if math.isnan(reading[t]) else float(reading[t]), kinds[t], bought[t])
+        if (d.mean, d.var, d.charge, d.kind, d.bought) != (mean[t], var[t], charge[t], kinds[t], bought[t]):
+            return False
+    return True
+
+
 def verify_pads(opts: SwarmOptions, params: ModelParams, policy, steps: int, monitor: MonitorLink,
                 sim_result: dict, run_dir: Path) -> Verification:
     n = opts.drones
@@ -86,12 +97,14 @@ def verify_pads(opts: SwarmOptions, params: ModelParams, policy, steps: int, mon
             _series(b, k, steps) for k in ("charge", "mean", "variance", "reading", "pad_mode", "bought"))
         level[i] = _series(tr, "level", steps)
         complete = all(t in b for t in range(steps))
+        replayed = complete and _replays(params, pp, policy, opts.silence_steps, reading[i], mean[i], var[i],
+                                         charge[i], kinds[i], bought[i])
         same = complete and all(np.array_equal(ros, traj[k][i]) for ros, k in
                                 ((charge[i], "charge"), (kinds[i], "kind"), (bought[i], "bought")))
         cost = float(rows[i]["discounted_cost"])
         offline = float(sim.discounted[0, i])
         row = DroneResult(
-            drone=i, cost=cost, offline_cost=offline, decisions_match=bool(same), replay_match=bool(same),
+            drone=i, cost=cost, offline_cost=offline, decisions_match=bool(same), replay_match=bool(replayed),
             cost_match=math.isclose(cost, offline, rel_tol=1e-12, abs_tol=1e-12), recharges=int(rows[i]["recharges"]),
             stragglers=int(rows[i]["stragglers"]), decisions_received=len(b), failures=int(rows[i]["failures"]),
             baseline_cost=float(instant[i]))
