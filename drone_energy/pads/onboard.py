@@ -13,6 +13,10 @@ A step comes in two halves around the charger's answer:
   `release` says the drone leaves its pad at the end of this step (take-off, or a grant
   declined because its target is already met): the node then sends `release`.
 
+In real time (a charger granting whenever a pad is free, no rounds) a queued drone does not
+wait for an answer: `finish(take_grant())` uses a grant that arrived before the step
+(`hold_grant`), else the drone stays queued this step.
+
 `finish(False, land=True)` is the fallback when the charger does not answer (none heard
 within the node's `pad_timeout`, or nobody subscribed to requests): the queued drone lands
 on its waiting spot (consumes nothing, as wait_mode ground) and keeps asking every step;
@@ -35,7 +39,7 @@ import numpy as np
 from drone_energy.errors import ConfigError
 from drone_energy.model import FULL, ModelParams
 from drone_energy.onboard import Decision
-from drone_energy.pads.client import FLY, PAD, TAKEOFF_STEP, WAIT, PadClients
+from drone_energy.pads.client import FLY, FLY_STEP, GROUND_STEP, HOVER_STEP, PAD, TAKEOFF_STEP, WAIT, PadClients
 from drone_energy.pads.params import PadParams
 from drone_energy.pads.policies import TableRequests
 
@@ -77,6 +81,7 @@ class PadController:
         self.c = PadClients(self.params, self.pads, (1,))
         self.missed_in_a_row = 0
         self._open: tuple[float, bool, bool] | None = None  # (reading, accepted, failsafe) of a begun step
+        self._grant_ready = False  # real time: a grant that came between steps, used by the next one
 
     @property
     def step(self) -> int:
@@ -121,8 +126,38 @@ class PadController:
         return PadDecision(self.c.t - 1, y, accepted, mean, var, float(s.charge[0]), self.missed_in_a_row, failsafe,
                            kind, float(s.bought[0]), declined or kind == TAKEOFF_STEP)
 
+    def hold_grant(self) -> bool:
+        """Real time (a charger granting whenever a pad is free): a grant that arrived between steps is
+        used by the next step (`take_grant`); False if we are not queued (give the pad back)."""
+        if self.mode != WAIT or self._open is not None:
+            return False
+        self._grant_ready = True
+        return True
+
+    @property
+    def grant_ready(self) -> bool:
+        return self._grant_ready
+
+    def take_grant(self) -> bool:
+        ready, self._grant_ready = self._grant_ready, False
+        return ready
+
+    def replay(self, reading: float | None, kind: float, bought: float) -> PadDecision:
+        """One recorded step again (`drone-energy replay`, the swarm check): the reading the node used and
+        what the charger told it, as its recorded decision shows - a grant where a charge was bought or
+        where a queued drone left the queue (a declined grant), the fallback where it waited on the ground
+        though queued drones hover, a revoke where a drone on a pad is recorded queued or buying anew."""
+        if self.mode == PAD and (kind in (HOVER_STEP, GROUND_STEP) or bought > 0):
+            self.revoke()
+        self.begin(reading)
+        queued = self.mode == WAIT
+        granted = bought > 0 or (queued and kind in (FLY_STEP, TAKEOFF_STEP))
+        land = queued and not granted and kind == GROUND_STEP and self.pads.wait_mode == "air"
+        return self.finish(granted, land)
+
     def revoke(self) -> bool:
         """The charger took our pad back: queue again (True if we were on a pad)."""
+        self._grant_ready = False
         if self.mode != PAD:
             return False
         self.c.mode[0], self.c.steps_left[0], self.c.remaining[0] = WAIT, 0, 0.0
