@@ -58,3 +58,14 @@ def test_a_drone_that_dies_on_its_pad_loses_it_after_the_lease(tmp_path):
     early = [i for i in (1, 2, 3) if not drones[i]["decisions_match"]]  # the others are the offline mission's
     assert len(early) == 1 and drones[early[0]]["first_mismatch_step"] > 5
     assert "revoke /drone_0 (pad 1): lease expired" in (run / "logs" / "charger_node.log").read_text()
+
+
+def test_bad_pad_options_are_one_line_errors(capsys):
+    from drone_energy.cli import main
+
+    assert main(["swarm", "--drones", "2", "--charge-rate", "5", "--no-record"]) == 2
+    assert "need --pads" in capsys.readouterr().err
+    assert main(["swarm", "--drones", "2", "--pads", "1", "--mode", "free", "--no-record"]) == 2
+    assert "lockstep" in capsys.readouterr().err
+    assert main(["swarm", "--drones", "2", "--pads", "1", "--policy", "failsafe:30", "--no-record"]) == 2
+    assert "thresholds" in capsys.readouterr().err

@@ -109,6 +109,8 @@ def validate(opts: SwarmOptions) -> None:
             raise ConfigError("a restart needs one process per drone (--group 1) and lockstep mode")
         if f.restart and opts.pads:
             raise ConfigError("--pads: a restarted drone cannot resume its pad client's state (no --restart-drone)")
+    if not opts.pads and (opts.charge_rate is not None or opts.wait_mode is not None):
+        raise ConfigError("--charge-rate and --wait-mode need --pads C (shared pads)")
     if opts.pads:
         if isinstance(opts.pads, bool) or opts.pads < 1:
             raise ConfigError(f"--pads must be >= 1 (got {opts.pads})")
