@@ -146,7 +146,9 @@ def test_restarted_belief_node_recovers_from_its_last_belief(tmp_path):
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
     record = tmp_path / "bag"
-    code, s = _swarm("--drones", "2", "--steps", "300", "--record-dir", str(record), "--kill-recorder-at", "150",
+    # Killed well after the recorder's first flush (every 0.5 s): on the events executor 150 lockstep steps of
+    # 2 drones could take less than that, and the bag was empty.
+    code, s = _swarm("--drones", "2", "--steps", "1000", "--record-dir", str(record), "--kill-recorder-at", "600",
                      "--run-dir", str(tmp_path / "run"))
     assert code == 0, s["errors"]
     assert s["fault_killed"] == ["recorder"] and s["decisions_match"]
@@ -154,7 +156,7 @@ def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
     reader = bag.BagReader(record)
     assert reader.incomplete == []
     beliefs = [m for _, m in reader.messages(["/drone_0/belief"])]
-    assert 0 < len(beliefs) < 300
+    assert 0 < len(beliefs) < 1000
     assert [int(m.data[0]) for m in beliefs] == list(range(len(beliefs)))  # a clean prefix of the mission
 
 

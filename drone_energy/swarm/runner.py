@@ -96,9 +96,11 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
             s.discovery_server = address
         # Every child gets its environment explicitly; this process's own stays as it is.
         # Shared memory sized for a swarm's bursts (swarm/transport.py), unless the user (or multi-host, UDP
-        # between the hosts) chose a transport.
+        # between the hosts) chose a transport: for the sim, the monitor and the recorder, which send or take
+        # every drone's messages. A belief process keeps Fast DDS's default (each 8 MiB segment added about
+        # 12 MiB PSS per process: a run of 50 one-drone processes took 3237 MiB instead of 2580).
         transport = transport_env({**os.environ, **(multi.env if multi else {})}, run_dir)
-        env = {**child_env(os.environ, domain, address), **transport}
+        env = child_env(os.environ, domain, address)
         # The recorder and the monitor find their topics in the graph, the sim waits for every drone's
         # endpoints (matched counts): super clients in discovery-server mode.
         graph_env = {**child_env(os.environ, domain, address, super_client=True), **transport}

@@ -6,7 +6,9 @@ reading and true level at once, and every drone's decision comes back at once. A
 per process, readings were lost in 51 of 51 steps (each waited for the sim's re-send, 0.5 s and
 more); with an 8 MiB segment and 8192-message queues, in 6 (docs/guide/swarm.md "Scaling"). The
 profile (an XML file in the run directory, `FASTRTPS_DEFAULT_PROFILES_FILE`) keeps UDPv4 beside the
-shared memory, as the default transport does.
+shared memory, as the default transport does. The runner gives it to the processes that carry every
+drone's messages (sim, monitor, recorder); the belief processes keep the default (a process's own
+segment holds what it sends, its port what it receives: a group's share of a step fits).
 
 A user's own transport choice wins: with `FASTRTPS_DEFAULT_PROFILES_FILE`,
 `FASTDDS_DEFAULT_PROFILES_FILE` or `FASTDDS_BUILTIN_TRANSPORTS` in the environment, no profile is
