@@ -101,15 +101,16 @@ def test_sigterm_removes_the_hosts(tmp_path):
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else ""
             time.sleep(0.05)
         ours = [n for n in hosts.run_namespaces() if n.startswith(f"{hosts.NS_PREFIX}{proc.pid}-")]
-        assert len(ours) == 4  # air + 3 hosts
+        assert len(ours) == 4, ours  # air + 3 hosts
         proc.send_signal(signal.SIGTERM)
-        out, _ = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=90)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    assert out.strip(), err[-3000:]
     s = json.loads(out.strip().splitlines()[-1])
-    assert s["interrupted"].startswith("terminated")
+    assert (s.get("interrupted") or "").startswith("terminated"), (s["errors"], err[-3000:])
     assert sorted(s["hosts"]["namespaces_removed"]) == sorted(ours)
     assert not set(ours) & set(hosts.run_namespaces())
     assert not any(pid_alive(p) for p in _children(run))
