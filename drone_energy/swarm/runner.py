@@ -39,9 +39,16 @@ from drone_energy.swarm.transport import transport_env
 from drone_energy.swarm.verify import verify
 from drone_energy.swarm.verify_pads import write_pads_config
 
-#: Seconds between CPU/memory samples of the children while the run waits: peaks are of these samples, and the
-#: CPU of a child that exits on its own is its last sample (so up to this much CPU time short).
+#: Seconds between CPU/memory samples of the children while the run waits, at least; and per child (a sample
+#: reads its /proc smaps_rollup, maps and fds, a few ms each: 1,000 drones' 23 children sampled every 0.5 s
+#: cost 30 s of CPU). Peaks are of these samples, and the CPU of a child that exits on its own is its last
+#: sample (so up to one period of CPU short).
 SAMPLE_EVERY = 0.5
+SAMPLE_EVERY_PER_CHILD = 0.1
+
+
+def _sample_period(sup: Supervisor) -> float:
+    return max(SAMPLE_EVERY, SAMPLE_EVERY_PER_CHILD * len(sup.children))
 
 
 def run_swarm(opts: SwarmOptions) -> SwarmSummary:
@@ -129,21 +136,24 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         if charger:  # every drone's pad client and the charger see each other
             want.update({REQUEST_TOPIC: (opts.drones, 1), GRANT_TOPIC: (1, opts.drones)})
         monitor = MonitorLink(sup, opts.drones, recorder is not None, want, graph_env)
-        say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
-            f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
-        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child] + ([recorder] if recorder else [])
-                        + ([charger] if charger else []), say)
-        s.graph_seconds = time.monotonic() - launched
-        monitor.drop_announcers()
+        # The sim starts beside the drones, so that its start-up (4 endpoints per drone) overlaps theirs, and holds
+        # step 0 until the monitor publishes the runner's go (START_TOPIC), after the graph wait.
         sim_started = time.monotonic()
         sim = start_sim(sup, opts, steps, run_dir, graph_env)
-        say(f"graph complete after {s.graph_seconds:.1f} s; sim_node started")
+        say(f"{opts.drones} drones in {len(belief_children)} belief process(es), discovery "
+            f"{'server ' + address if server else 'localhost'}, domain {domain}; waiting for the ROS graph")
+        _wait_for_graph(sup, monitor, opts.timeout, belief_children + [monitor.child, sim]
+                        + ([recorder] if recorder else []) + ([charger] if charger else []), say)
+        s.graph_seconds = time.monotonic() - launched
+        monitor.drop_announcers()
         injector = FaultInjector(opts.faults, drone_child, recorder, say, charger)
         monitor.on_decision = injector.on_decision if multi is None else _both(injector.on_decision, multi.on_decision)
+        monitor.start_mission()
+        say(f"graph complete after {s.graph_seconds:.1f} s; the sim may start")
         while sim.alive():
             if time.monotonic() > t0 + opts.timeout:
                 raise TimeoutError(f"mission not finished after {opts.timeout:.0f} s")
-            sup.sample(every=SAMPLE_EVERY)
+            sup.sample(every=_sample_period(sup))
             if multi:
                 multi.poll()
             for f in injector.crashed():
@@ -221,7 +231,7 @@ def _wait_for_graph(sup: Supervisor, monitor: MonitorLink, timeout: float, watch
     told = [time.monotonic()]
 
     def graph_complete() -> bool:
-        sup.sample(every=SAMPLE_EVERY)
+        sup.sample(every=_sample_period(sup))
         count, missing = monitor.missing_endpoints()
         if count and time.monotonic() - told[0] > 10:
             told[0] = time.monotonic()
