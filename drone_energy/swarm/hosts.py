@@ -44,23 +44,23 @@ class HostsError(RuntimeError):
     """A namespace, link or address operation failed (the message says which command)."""
 
 
-def _ip(*args: str, check: bool = True) -> str:
+def _run(program: str, *args: str, check: bool = True) -> str:
+    """An iproute2 command (`ip`, `tc`): its output; a failure raises HostsError naming the command."""
     try:
-        out = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=10)
+        out = subprocess.run([program, *args], capture_output=True, text=True, timeout=10)
     except FileNotFoundError:
-        raise HostsError("the `ip` command (iproute2) is not installed") from None
+        raise HostsError(f"the `{program}` command (iproute2) is not installed") from None
     if check and out.returncode != 0:
-        raise HostsError(f"ip {' '.join(args)}: {out.stderr.strip() or f'exit code {out.returncode}'}")
+        raise HostsError(f"{program} {' '.join(args)}: {out.stderr.strip() or f'exit code {out.returncode}'}")
     return out.stdout
 
 
+def _ip(*args: str, check: bool = True) -> str:
+    return _run("ip", *args, check=check)
+
+
 def _tc(*args: str, check: bool = True) -> None:
-    try:
-        out = subprocess.run(["tc", *args], capture_output=True, text=True, timeout=10)
-    except FileNotFoundError:
-        raise HostsError("the `tc` command (iproute2) is not installed") from None
-    if check and out.returncode != 0:
-        raise HostsError(f"tc {' '.join(args)}: {out.stderr.strip() or f'exit code {out.returncode}'}")
+    _run("tc", *args, check=check)
 
 
 def loss_program(loss: float) -> str:
