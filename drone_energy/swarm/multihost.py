@@ -30,6 +30,7 @@ from pathlib import Path
 from drone_energy.errors import ConfigError
 from drone_energy.swarm import hosts
 from drone_energy.swarm.options import LinkFault, SwarmOptions, groups
+from drone_energy.swarm.transport import profile_xml
 
 #: The names the runner gives belief processes (swarm/children.py): the first number is a drone on them.
 _BELIEF_NAME = re.compile(r"^belief(?:_group)?_(\d+)")
@@ -39,30 +40,12 @@ _BELIEF_NAME = re.compile(r"^belief(?:_group)?_(\d+)")
 UDP_BUFFER_BYTES = 4 * 2**20
 
 #: UDPv4 as the only transport (no shared memory across the namespaces), with those buffers.
-UDP_PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <profiles>
-    <transport_descriptors>
-      <transport_descriptor>
-        <transport_id>hosts_udp</transport_id>
+UDP_PROFILE = profile_xml("drone_energy_hosts", [f"""
         <type>UDPv4</type>
         <sendBufferSize>{UDP_BUFFER_BYTES}</sendBufferSize>
-        <receiveBufferSize>{UDP_BUFFER_BYTES}</receiveBufferSize>
-      </transport_descriptor>
-    </transport_descriptors>
-    <participant profile_name="drone_energy_hosts" is_default_profile="true">
-      <rtps>
-        <userTransports>
-          <transport_id>hosts_udp</transport_id>
-        </userTransports>
-        <useBuiltinTransports>false</useBuiltinTransports>
+        <receiveBufferSize>{UDP_BUFFER_BYTES}</receiveBufferSize>"""], f"""
         <sendSocketBufferSize>{UDP_BUFFER_BYTES}</sendSocketBufferSize>
-        <listenSocketBufferSize>{UDP_BUFFER_BYTES}</listenSocketBufferSize>
-      </rtps>
-    </participant>
-  </profiles>
-</dds>
-"""
+        <listenSocketBufferSize>{UDP_BUFFER_BYTES}</listenSocketBufferSize>""")
 
 
 @dataclass

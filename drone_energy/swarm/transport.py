@@ -24,33 +24,39 @@ SEGMENT_BYTES = 8 * 2**20
 PORT_QUEUE_MESSAGES = 8192
 USER_SETTINGS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE", "FASTDDS_BUILTIN_TRANSPORTS")
 
-PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
+def profile_xml(name: str, descriptors: list[str], rtps_extra: str = "") -> str:
+    """A Fast DDS profiles file: the transport descriptors (XML bodies, in order) as the only transports of
+    the default participant profile `name`; `rtps_extra`: more <rtps> elements."""
+    ids = [f"{name}_{i}" for i in range(len(descriptors))]
+    blocks = "".join(f"""
+      <transport_descriptor>
+        <transport_id>{tid}</transport_id>{body}
+      </transport_descriptor>""" for tid, body in zip(ids, descriptors, strict=True))
+    users = "".join(f"""
+          <transport_id>{tid}</transport_id>""" for tid in ids)
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
-    <transport_descriptors>
-      <transport_descriptor>
-        <transport_id>swarm_shm</transport_id>
-        <type>SHM</type>
-        <segment_size>{SEGMENT_BYTES}</segment_size>
-        <port_queue_capacity>{PORT_QUEUE_MESSAGES}</port_queue_capacity>
-      </transport_descriptor>
-      <transport_descriptor>
-        <transport_id>swarm_udp</transport_id>
-        <type>UDPv4</type>
-      </transport_descriptor>
+    <transport_descriptors>{blocks}
     </transport_descriptors>
-    <participant profile_name="drone_energy_swarm" is_default_profile="true">
+    <participant profile_name="{name}" is_default_profile="true">
       <rtps>
-        <userTransports>
-          <transport_id>swarm_shm</transport_id>
-          <transport_id>swarm_udp</transport_id>
+        <userTransports>{users}
         </userTransports>
-        <useBuiltinTransports>false</useBuiltinTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>{rtps_extra}
       </rtps>
     </participant>
   </profiles>
 </dds>
 """
+
+
+#: One machine: the big shared memory, and UDPv4 beside it as in the default transport.
+PROFILE = profile_xml("drone_energy_swarm", [f"""
+        <type>SHM</type>
+        <segment_size>{SEGMENT_BYTES}</segment_size>
+        <port_queue_capacity>{PORT_QUEUE_MESSAGES}</port_queue_capacity>""", """
+        <type>UDPv4</type>"""])
 
 
 def transport_env(base: Mapping[str, str], run_dir: Path) -> dict[str, str]:
