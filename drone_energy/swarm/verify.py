@@ -25,8 +25,9 @@ from drone_energy.swarm.report import BaselineResult, DroneResult, Verification
 from msg_adapters.battery import gauge_channel
 
 
-def _series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
-    return np.array([d[t][key] if t in d else np.nan for t in range(steps)], dtype=float)
+def series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
+    """One field of a drone's messages by step; NaN for a step (or a field) not received, which matches nothing."""
+    return np.array([d[t].get(key, np.nan) if t in d else np.nan for t in range(steps)], dtype=float)
 
 
 def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, monitor: MonitorLink,
@@ -63,9 +64,9 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
         with monitor.lock:
             b = dict(monitor.beliefs[i])
             tr = dict(monitor.truth[i])
-        charge[i], mean[i], var[i] = (_series(b, k, steps) for k in ("charge", "mean", "variance"))
-        reading[i] = _series(b, "reading", steps)
-        level[i] = _series(tr, "level", steps)
+        charge[i], mean[i], var[i] = (series(b, k, steps) for k in ("charge", "mean", "variance"))
+        reading[i] = series(b, "reading", steps)
+        level[i] = series(tr, "level", steps)
         complete = all(t in b for t in range(steps))
         # Replay: the recorded readings through a fresh DroneController must give the same decisions.
         ctl = DroneController(params, policy, silence_steps=opts.silence_steps)

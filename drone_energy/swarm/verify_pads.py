@@ -33,6 +33,7 @@ from drone_energy.pads.sim import PadSim, draw_swarms
 from drone_energy.swarm.monitor_link import MonitorLink
 from drone_energy.swarm.options import SwarmOptions
 from drone_energy.swarm.report import BaselineResult, DroneResult, PadCheck, Verification
+from drone_energy.swarm.verify import series
 from msg_adapters.battery import gauge_channel
 
 
@@ -60,10 +61,6 @@ def queue_waits(kind: np.ndarray, bought: np.ndarray) -> list[int]:
             k += 1
         out.append(k)
     return out
-
-
-def _series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
-    return np.array([d[t].get(key, np.nan) if t in d else np.nan for t in range(steps)], dtype=float)
 
 
 def _replays(params, pp, policy, silence_steps, reading, mean, var, charge, kinds, bought) -> bool:
@@ -94,8 +91,8 @@ def verify_pads(opts: SwarmOptions, params: ModelParams, policy, steps: int, mon
             b = dict(monitor.beliefs[i])
             tr = dict(monitor.truth[i])
         charge[i], mean[i], var[i], reading[i], kinds[i], bought[i] = (
-            _series(b, k, steps) for k in ("charge", "mean", "variance", "reading", "pad_mode", "bought"))
-        level[i] = _series(tr, "level", steps)
+            series(b, k, steps) for k in ("charge", "mean", "variance", "reading", "pad_mode", "bought"))
+        level[i] = series(tr, "level", steps)
         complete = all(t in b for t in range(steps))
         replayed = complete and _replays(params, pp, policy, opts.silence_steps, reading[i], mean[i], var[i],
                                          charge[i], kinds[i], bought[i])
