@@ -41,6 +41,13 @@ class Decision:
     failsafe: bool
 
 
+def silence_rule(missed_in_a_row: int, accepted: bool, silence_steps: int, failsafe: bool = False) -> tuple[int, bool]:
+    """The silence failsafe, for every controller: (steps in a row without a usable reading, whether the
+    step is a failsafe step: forced, or `silence_steps` such steps in a row)."""
+    missed = 0 if accepted else missed_in_a_row + 1
+    return missed, failsafe or missed >= silence_steps
+
+
 class DroneController:
     """One drone's Kalman belief and policy, one call per step.
 
@@ -96,8 +103,7 @@ class DroneController:
             mean, var = belief.initial_one(self.params, y)
         else:
             mean, var = belief.step_one(self.params, self._mean, self._var, self.last_charge, y)
-        self.missed_in_a_row = 0 if accepted else self.missed_in_a_row + 1
-        failsafe = failsafe or self.missed_in_a_row >= self.silence_steps
+        self.missed_in_a_row, failsafe = silence_rule(self.missed_in_a_row, accepted, self.silence_steps, failsafe)
         if self.after_horizon is None or self.step < self.params.horizon:
             policy, act_one = self.policy, self._act_one
         else:

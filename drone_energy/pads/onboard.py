@@ -38,7 +38,7 @@ import numpy as np
 
 from drone_energy.errors import ConfigError
 from drone_energy.model import FULL, ModelParams
-from drone_energy.onboard import Decision
+from drone_energy.onboard import Decision, silence_rule
 from drone_energy.pads.client import FLY, FLY_STEP, GROUND_STEP, HOVER_STEP, PAD, TAKEOFF_STEP, WAIT, PadClients
 from drone_energy.pads.params import PadParams
 from drone_energy.pads.policies import TableRequests
@@ -101,8 +101,7 @@ class PadController:
         y = math.nan if reading is None else float(reading)
         accepted = math.isfinite(y)
         self.c.observe(np.array([y]))
-        self.missed_in_a_row = 0 if accepted else self.missed_in_a_row + 1
-        failsafe = failsafe or self.missed_in_a_row >= self.silence_steps
+        self.missed_in_a_row, failsafe = silence_rule(self.missed_in_a_row, accepted, self.silence_steps, failsafe)
         want = bool(failsafe or self.rule.request(self.c)[0])
         self.c.ask(np.array([want]))
         self._open = (y, accepted, failsafe)
