@@ -14,6 +14,8 @@ import sys
 import threading
 from collections.abc import Callable, Mapping
 
+import numpy as np
+
 from drone_energy.supervisor import Child, Supervisor
 
 
@@ -96,3 +98,8 @@ class MonitorLink:
         self.sock.close()
         with contextlib.suppress(subprocess.TimeoutExpired):
             self.child.popen.wait(timeout=timeout)
+
+
+def series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
+    """One field of a drone's messages by step; NaN for a step (or a field) not received, which matches nothing."""
+    return np.array([d[t].get(key, np.nan) if t in d else np.nan for t in range(steps)], dtype=float)

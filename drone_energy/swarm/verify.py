@@ -19,15 +19,10 @@ from drone_energy.figures import mission_record
 from drone_energy.model import ModelParams
 from drone_energy.onboard import DroneController, missions_with_late_steps
 from drone_energy.policies import Policy, policy_from_spec
-from drone_energy.swarm.monitor_link import MonitorLink
+from drone_energy.swarm.monitor_link import MonitorLink, series
 from drone_energy.swarm.options import SwarmOptions
 from drone_energy.swarm.report import BaselineResult, DroneResult, Verification
 from msg_adapters.battery import gauge_channel
-
-
-def series(d: dict[int, dict[str, float]], key: str, steps: int) -> np.ndarray:
-    """One field of a drone's messages by step; NaN for a step (or a field) not received, which matches nothing."""
-    return np.array([d[t].get(key, np.nan) if t in d else np.nan for t in range(steps)], dtype=float)
 
 
 def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, monitor: MonitorLink,

@@ -30,10 +30,9 @@ from drone_energy.pads.onboard import PadController
 from drone_energy.pads.params import PadParams, load_pads
 from drone_energy.pads.policies import TableRequests
 from drone_energy.pads.sim import PadSim, draw_swarms
-from drone_energy.swarm.monitor_link import MonitorLink
+from drone_energy.swarm.monitor_link import MonitorLink, series
 from drone_energy.swarm.options import SwarmOptions
 from drone_energy.swarm.report import BaselineResult, DroneResult, PadCheck, Verification
-from drone_energy.swarm.verify import series
 from msg_adapters.battery import gauge_channel
 
 
