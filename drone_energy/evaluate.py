@@ -18,6 +18,7 @@ import numpy as np
 from drone_energy import belief
 from drone_energy.model import ModelParams, clip_action, next_level, step_cost
 from drone_energy.policies import Policy
+from drone_energy.silence import failsafe_charge, silence_rule
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,9 @@ def simulate(
     keep: bool = False,
     channel: Callable[[np.ndarray], np.ndarray] | None = None,
     filter_params: ModelParams | None = None,
+    predict_only: np.ndarray | None = None,
+    unapplied: np.ndarray | None = None,
+    silence_steps: int | None = None,
 ) -> tuple[np.ndarray, dict, Trajectory | None]:
     """Run the policy on the draws; returns per-episode discounted costs and counters.
 
@@ -196,21 +200,37 @@ def simulate(
     by default the controller sees y_t itself. `filter_params` (default p) are
     the parameters the drone's Kalman filter believes, e.g. ones fitted from
     data, while p drives the true dynamics and the cost.
+
+    Faults of a mission (swarm/verify.py), as (N, T) bool masks: `predict_only`
+    steps get no reading (the controller steps predict-only); at `unapplied`
+    steps the plant charges nothing (the decision came too late) while the
+    controller's belief goes on from the charge it commanded. `silence_steps`
+    turns on the silence failsafe (`silence.silence_rule`, as onboard); None: off.
     """
     fp = p if filter_params is None else filter_params
     N, T = d.consumption.shape
+    for name, mask in (("predict_only", predict_only), ("unapplied", unapplied)):
+        if mask is not None and np.shape(mask) != (N, T):
+            raise ValueError(f"{name} must have the draws' shape {(N, T)}, got {np.shape(mask)}")
     plant = Plant(p, d)
     traj = Trajectory(*(np.empty((N, T)) for _ in range(7))) if keep else None
     b = None
     a = np.zeros(N)
+    missed = np.zeros(N, dtype=np.int64)
     for t in range(T):
         x = plant.x
         y = plant.reading()
         if channel is not None:
             y = np.asarray(channel(y), dtype=float)
+        if predict_only is not None:
+            y = np.where(predict_only[:, t], np.nan, y)
         b = belief.initial(fp, y) if t == 0 else belief.step(fp, b, a, y)
-        a = clip_action(b.mean, policy.act(t, b.mean, b.var, y))
-        cost, z = plant.apply(a)
+        act = policy.act(t, b.mean, b.var, y)
+        if silence_steps is not None:
+            missed, failsafe = silence_rule(missed, np.isfinite(y), silence_steps)
+            act = np.where(failsafe, failsafe_charge(b.mean), act)
+        a = clip_action(b.mean, act)
+        cost, z = plant.apply(a if unapplied is None else np.where(unapplied[:, t], 0.0, a))
         if keep:
             for name, val in (("level", x), ("reading", y), ("mean", b.mean), ("var", b.var),
                               ("action", a), ("cost", cost), ("post", z)):

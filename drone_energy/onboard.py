@@ -25,8 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from drone_energy import belief
-from drone_energy.model import FULL, ModelParams, clip_action, clip_one
+from drone_energy.model import ModelParams, clip_action, clip_one
 from drone_energy.policies import Policy
+from drone_energy.silence import failsafe_charge, silence_rule
 
 
 @dataclass(frozen=True)
@@ -39,13 +40,6 @@ class Decision:
     charge: float  # % points to add; 0.0 keeps flying
     missed_in_a_row: int
     failsafe: bool
-
-
-def silence_rule(missed_in_a_row: int, accepted: bool, silence_steps: int, failsafe: bool = False) -> tuple[int, bool]:
-    """The silence failsafe, for every controller: (steps in a row without a usable reading, whether the
-    step is a failsafe step: forced, or `silence_steps` such steps in a row)."""
-    missed = 0 if accepted else missed_in_a_row + 1
-    return missed, failsafe or missed >= silence_steps
 
 
 class DroneController:
@@ -110,7 +104,7 @@ class DroneController:
             policy = self.after_horizon
             act_one = getattr(policy, "act_one", None)
         if failsafe:
-            charge = clip_one(mean, FULL - mean)
+            charge = clip_one(mean, failsafe_charge(mean))
         elif act_one is not None:
             charge = clip_one(mean, float(act_one(self.step, mean, var, y)))
         else:

@@ -21,7 +21,9 @@ the wrong step).
 * free: one step every 1/rate s; a decision that has not arrived by then
   counts as a straggler (charge 0).
 
-At the end it prints each drone's discounted cost (and writes `result_file`).
+At the end it prints each drone's discounted cost (and writes `result_file`, with the
+mission's timeline: when each step's readings went out and when the step closed, on
+CLOCK_MONOTONIC, which the swarm runner compares with the times it injected faults at).
 """
 
 from __future__ import annotations
@@ -149,6 +151,11 @@ class SimNode(Node):
             self.create_subscription(Empty, p["start_topic"], self.on_go, START_QOS)
 
         self.straggler_steps: list[list[int]] = [[] for _ in range(self.n)]
+        # The plant's timeline (CLOCK_MONOTONIC, system-wide: the runner compares it with the times it injected
+        # faults at): when each step's readings went out (before the first, after the last) and when it closed.
+        self.opened: list[float] = []
+        self.published: list[float] = []
+        self.closed: list[float] = []
         self.late = np.zeros(self.n, dtype=np.int64)
         self.resent = 0  # readings re-sent to drones silent for resend_after s
         self.resent_steps = 0  # steps that needed a re-send
@@ -271,6 +278,7 @@ class SimNode(Node):
 
     def _publish_step(self) -> None:
         t = self.plant.t
+        self.opened.append(time.monotonic())
         y = self.plant.reading()
         fraction = gauge_fraction(y)
         voltage = self.ocv.to_voltage(fraction_to_percent(fraction)).astype(np.float32)
@@ -290,6 +298,7 @@ class SimNode(Node):
             pub.publish(msg)
         # After the loop: publishing 1,000 readings takes a while, and the re-send clock must not run meanwhile.
         self.published_at = self.resent_at = self.decided_at = time.monotonic()
+        self.published.append(self.published_at)
         self.resend_wait = self.resend_after
 
     def on_belief(self, i: int, msg: Float64MultiArray) -> None:
@@ -327,6 +336,7 @@ class SimNode(Node):
 
     def _advance(self) -> None:
         t = self.plant.t
+        self.closed.append(time.monotonic())
         missing = np.isnan(self.charges)
         if missing.any():
             for i in np.flatnonzero(missing):
@@ -386,14 +396,18 @@ class SimNode(Node):
                 row.update(wait_steps=int(p.wait_steps[i]), pad_steps=int(p.pad_steps[i]))
         self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,
                        "model_hash": self.params.hash(), "mean_discounted_cost": float(p.discounted.mean()),
-                       "resent_readings": self.resent, "resent_steps": self.resent_steps, "per_drone": drones}
+                       "resent_readings": self.resent, "resent_steps": self.resent_steps,
+                       "step_period": self.period_ns / 1e9, "step_opened": self.opened,
+                       "step_published": self.published, "step_closed": self.closed, "per_drone": drones}
         lines = [f"mission done: {self.n} drones, {p.steps} steps, seed {self.seed}",
                  f"{'drone':<10} {'disc. cost':>12} {'failures':>9} {'critical':>9} {'recharges':>10} {'stragglers':>11}"]
         for d in drones:
             lines.append(f"{d['drone']:<10} {d['discounted_cost']:>12.6f} {d['failures']:>9} {d['critical_events']:>9} "
                          f"{d['recharges']:>10} {d['stragglers']:>11}")
         print("\n".join(lines), flush=True)
-        print("sim_node result: " + json.dumps(self.result), flush=True)
+        # the timeline (three numbers per step) only in result_file
+        print("sim_node result: " + json.dumps({k: v for k, v in self.result.items() if not k.startswith("step_")}),
+              flush=True)
         if self.result_file:
             path = Path(self.result_file)
             tmp = path.with_suffix(path.suffix + ".tmp")

@@ -65,6 +65,8 @@ def test_three_hosts_with_a_link_down_match_offline(tmp_path):
             # ... that the sim waited for in vain (a step a drone heard nothing of, it decided only after
             # the sim had moved on), and the drone decided the steps after it on time again.
             assert set(missed) <= set(sim[r["drone"]]["straggler_steps"]) and missed[-1] < steps - 2
+            # ... and exactly the steps the runner's record of the cut expects (the reported ones only at its edges)
+            assert missed == r["expected_missed"] and "unexpected" not in r
     for i in (0, 2, 4):
         assert sim[i]["straggler_steps"][-1] < steps - 2
         log = (run / "logs" / f"belief_{i}.log").read_text()
@@ -88,6 +90,43 @@ def test_packet_loss_on_a_host_matches_offline(tmp_path):
     assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
     assert s["hosts"]["link_events"][0]["loss"] == 0.4
     assert all(r["stragglers"] == 0 for r in s["per_drone"] if s["hosts"]["drone_host"][r["drone"]] == 2)
+    # lost readings only inside the loss window, as the runner recorded it; none on host 2
+    assert all(r.get("missed_steps", []) == r.get("expected_missed", []) for r in s["per_drone"])
+    assert not any("missed_steps" in r for r in s["per_drone"] if s["hosts"]["drone_host"][r["drone"]] == 2)
+
+
+def _log_time(log: str, text: str) -> float:
+    """The ROS log stamp (s) of the first line with `text`."""
+    line = next(line for line in log.splitlines() if text in line)
+    return float(line.split("]")[1].strip(" ["))
+
+
+def test_free_mode_watchdog_takes_the_cut_off_steps_predict_only(tmp_path):
+    """Free mode on the wall clock (5 steps/s; the belief nodes' watchdog and stamp lead check on), host 1's link
+    down for 3 s: no reading reaches its drones, and no later reading either until the link is back, so their
+    watchdog must take the cut-off steps predict-only on its own clock. Which steps those are comes from the
+    runner's record of the cut and the sim's timeline (swarm/expected.py), not from the nodes; the only
+    tolerance is at the cut's two edges (a reading sent within 0.1 s of it may or may not have crossed)."""
+    steps, run = 120, tmp_path / "run"
+    code, s = _swarm("--drones", "4", "--hosts", "3", "--mode", "free", "--rate", "5", "--steps", str(steps),
+                     "--seed", "6", "--no-record", "--run-dir", str(run), "--link-down", "1:10:3")
+    assert code == 0, s["errors"]
+    assert s["timing"] == {"miss_after": 1.5, "max_lead_steps": 3.0, "step_period": 0.2}
+    assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
+    h = s["hosts"]
+    for r in s["per_drone"]:
+        assert r["cost_match"] and r["replay_match"] and r["decisions_received"] == steps
+        missed = r.get("missed_steps", [])
+        assert missed == r.get("expected_missed", [])
+        if h["drone_host"][r["drone"]] == 2:
+            assert len(missed) <= steps // 10  # the free-mode allowance only: host 2 kept its link
+            continue
+        # 3 s at 0.2 s per step, less at most a step at each edge: one run of consecutive predict-only steps
+        assert len(missed) >= 13 and missed == list(range(missed[0], missed[0] + len(missed)))
+        log = (run / "logs" / f"belief_{r['drone']}.log").read_text()
+        # The watchdog, not a later reading, took them: the silence failsafe (5 predict-only steps in a row) came
+        # on during the cut, seconds before the first reading after it ended it.
+        assert _log_time(log, "failsafe OFF") - _log_time(log, "failsafe ON") > 1.0
 
 
 def test_sigterm_removes_the_hosts(tmp_path):

@@ -41,6 +41,9 @@ def test_mission_matches_offline_and_is_recorded(tmp_path):
     assert s["drones"] == 3 and s["decisions_match"] and s["ok"]
     assert s["total_cost"] == s["offline_total_cost"]
     assert all(r["cost"] == r["offline_cost"] and r["replay_match"] and r["stragglers"] == 0 for r in s["per_drone"])
+    # no fault injected: no step may be predict-only (the JSON leaves out empty lists), nothing unexplained
+    assert not any({"missed_steps", "expected_missed", "unexpected"} & set(r) for r in s["per_drone"])
+    assert s["timing"] == {"miss_after": 0.0, "max_lead_steps": 0.0, "step_period": 1.0}  # lockstep: stamps number steps
     assert s["baseline"]["total_cost"] > s["total_cost"]  # the failsafe pays more on the same draws
     assert s["teardown_sigkilled"] == []
     # every child, the monitor among them, ended cleanly
@@ -57,13 +60,39 @@ def test_mission_matches_offline_and_is_recorded(tmp_path):
     assert [d["cost"] for d in mission["drones"]] == [r["cost"] for r in s["per_drone"]]
 
 
-def test_free_running_mission_matches_offline_with_its_late_steps(tmp_path):
-    """Free mode: a step every 0.2 s; a decision after its step's deadline is charged 0 offline too."""
-    code, s = _swarm("--drones", "3", "--steps", "10", "--seed", "2", "--mode", "free", "--rate", "5", "--no-record",
-                     "--run-dir", str(tmp_path / "run"))
+def test_free_running_mission_with_the_watchdog_on_matches_offline(tmp_path):
+    """Free mode: a step every 0.2 s on the wall clock (stamps 0.2 s apart), the belief nodes' watchdog
+    (miss_after 1.5 periods) and stamp lead check (3 periods) on. The tolerance: a decision that came after
+    its step closed (the sim's clock does not wait on a loaded machine) is charged 0, and the node's watchdog
+    may take a step predict-only only where the sim's record shows that step disturbed (its decision late, or
+    its reading sent half a period late), at most 10 % of a drone's steps (swarm/expected.py FREE_SHARE);
+    given those steps every decision and every cost must equal the vectorized evaluator's exactly."""
+    steps = 40
+    code, s = _swarm("--drones", "3", "--steps", str(steps), "--seed", "2", "--mode", "free", "--rate", "5",
+                     "--no-record", "--run-dir", str(tmp_path / "run"))
     assert code == 0, s["errors"]
+    assert s["timing"] == {"miss_after": 1.5, "max_lead_steps": 3.0, "step_period": 0.2}
     assert s["decisions_match"] and s["ok"] and s["total_cost"] == s["offline_total_cost"]
-    assert all(r["cost_match"] and r["replay_match"] and r["decisions_received"] == 10 for r in s["per_drone"])
+    sim = json.loads((tmp_path / "run" / "sim_result.json").read_text())
+    assert sim["step_period"] == 0.2 and len(sim["step_closed"]) == steps
+    for r, row in zip(s["per_drone"], sim["per_drone"], strict=True):
+        assert r["cost_match"] and r["replay_match"] and r["decisions_received"] == steps
+        missed = set(r.get("missed_steps", []))
+        assert missed == set(r.get("expected_missed", [])) and len(missed) <= steps // 10
+        assert r["stragglers"] == len(row["straggler_steps"]) <= steps // 10
+
+
+def test_an_unexplained_straggler_fails_the_run(tmp_path):
+    """Lockstep with a step timeout far below a decision's round trip: the sim gives up on drones that did
+    nothing wrong. No fault explains those stragglers, so the run fails (exit 1) and says so."""
+    code, s = _swarm("--drones", "3", "--steps", "60", "--no-record", "--step-timeout", "0.0005",
+                     "--run-dir", str(tmp_path / "run"))
+    assert code == 1 and not s["ok"]
+    assert s["stragglers"] > 0 and any("stragglers no fault explains" in e for e in s["errors"]), s["errors"]
+    # the decisions and costs still equal the offline mission's with those steps uncharged: only the stragglers fail
+    assert all(r["decisions_match"] and r["cost_match"] for r in s["per_drone"])
+    assert s["total_cost"] == s["offline_total_cost"]
+    assert not s["decisions_match"]  # the run's verdict: every drone ok
 
 
 def test_grouped_nodes_through_a_discovery_server(tmp_path):
@@ -129,7 +158,8 @@ def test_killed_belief_node_is_reported_and_the_mission_goes_on(tmp_path):
     assert s["fault_killed"] == ["belief_1"]
     lost = s["per_drone"][1]
     assert not lost["decisions_match"] and lost["first_missing_step"] == 5  # it died right after publishing step 4
-    assert lost["stragglers"] == 12 - 5  # the sim reported every step it missed
+    assert lost["stragglers"] == 12 - 5  # the sim reported every step it missed, as the fault schedule expects
+    assert "unexpected" not in lost and not any("no fault explains" in e for e in s["errors"])
     others = [s["per_drone"][i] for i in (0, 2)]
     assert all(r["decisions_match"] and r["cost"] == r["offline_cost"] for r in others)
     assert s["mismatched_drones"] == [1]
@@ -142,6 +172,7 @@ def test_restarted_belief_node_recovers_from_its_last_belief(tmp_path):
     (r,) = s["restarts"]
     assert r["drone"] == 2 and r["recovered"] and r["restored_step"] == 6  # it died right after publishing step 5
     assert s["decisions_match"] and s["total_cost"] == s["offline_total_cost"] and s["stragglers"] == 0
+    assert not any("missed_steps" in r for r in s["per_drone"])  # restored from its belief, it missed no step
 
 
 def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):

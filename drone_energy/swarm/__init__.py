@@ -14,10 +14,11 @@ One run (`run_swarm`, swarm/runner.py):
    decisions as the monitor reports them;
 4. tear everything down through the Supervisor (staggered SIGINT, SIGKILL,
    /dev/shm clean-up) on success, failure, timeout, Ctrl-C or SIGTERM;
-5. check (swarm/verify.py): replay every drone's recorded readings through
-   `onboard.DroneController` (the decisions must be identical), and run the
-   offline evaluator `evaluate.simulate` on the same seed's draws (every
-   decision and every drone's cost must equal the mission's);
+5. check (swarm/verify.py): run the offline evaluator `evaluate.simulate` on the
+   same seed's draws with the predict-only and uncharged steps that the runner's
+   record of its faults expects (swarm/expected.py): every decision, every drone's
+   cost and every predict-only step must equal the mission's; and replay every
+   drone's recorded readings through `onboard.DroneController` (identical decisions);
 6. report (swarm/report.py): a typed `SwarmSummary`, its JSON and the table.
 
 Only swarm/monitor.py imports rclpy, and it runs as a child process. The names below are

@@ -85,8 +85,9 @@ def start_sim(sup: Supervisor, opts: SwarmOptions, steps: int, run_dir: Path, en
     p["start_topic"] = START_TOPIC  # started beside the drones; step 0 waits for the runner's go
     if opts.mode == "lockstep":
         p["start_stamp"] = START_STAMP
-    else:
+    else:  # stamps on the wall clock, one period apart (the belief nodes' step_period, runner.py)
         p["rate"] = opts.rate
+        p["step_period"] = 1.0 / opts.rate
     return sup.start("sim_node", [sys.executable, "-m", "sim.sim_node", *ros_args(p)], env=env)
 
 

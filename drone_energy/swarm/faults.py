@@ -26,6 +26,7 @@ class FaultInjector:
         self.say = say
         self.lock = threading.Lock()
         self.killed: list[Child] = []
+        self.fired: list[Fault] = []  # the drone faults that took effect, in order (the runner's record)
 
     def on_decision(self, drone: int, step: int) -> None:
         with self.lock:
@@ -47,6 +48,7 @@ class FaultInjector:
                 if not child.alive():
                     self.drone_faults.remove(f)
                     self.killed.append(child)
+                    self.fired.append(f)
                     self.say(f"fault: {child.name} died (SIGKILL after publishing step {f.step})")
                     out.append(f)
         return out

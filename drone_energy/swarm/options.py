@@ -17,6 +17,10 @@ SERVER_ABOVE = 30
 #: The runner's go for step 0 (the monitor publishes it, the sim waits for it: sim_node's start_topic).
 START_TOPIC = "/swarm_start"
 RECORDED = ("battery_state", "recharge_cmd", "belief", "true_level")
+#: Free mode: the belief nodes' watchdog (a step with no reading by 1.5 periods after its stamp is taken
+#: predict-only) and stamp lead check (3 periods), belief_node's defaults, passed explicitly.
+FREE_MISS_AFTER = 1.5
+FREE_MAX_LEAD_STEPS = 3.0
 
 
 @dataclass
@@ -132,7 +136,5 @@ def validate(opts: SwarmOptions) -> None:
             raise ConfigError(f"link fault: host {lf.host} is not a drone host (1..{opts.hosts - 1}; 0 is the ground)")
         if lf.step < 0 or not lf.seconds > 0 or not 0 <= lf.loss < 1:
             raise ConfigError(f"link fault {lf}: needs step >= 0, seconds > 0 and loss in [0, 1)")
-        if opts.mode != "lockstep":
-            raise ConfigError("link faults need lockstep mode (the offline check replays the steps each drone missed)")
         if opts.pads:
             raise ConfigError("--pads with link faults: the pads check does not replay the steps a drone missed")

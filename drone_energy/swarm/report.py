@@ -24,6 +24,9 @@ class DroneResult:
     decisions_received: int
     failures: int
     missed_steps: list[int] = field(default_factory=list)  # steps the drone took predict-only (as it reported)
+    #: the predict-only steps the fault schedule requires or allows (swarm/expected.py), the offline mission's
+    expected_missed: list[int] = field(default_factory=list)
+    unexpected: list[str] = field(default_factory=list)  # what does not fit the schedule (stragglers, missed steps)
     baseline_cost: float | None = None
     first_missing_step: int | None = None
     first_mismatch_step: int | None = None
@@ -31,7 +34,8 @@ class DroneResult:
 
     @property
     def ok(self) -> bool:
-        return self.decisions_match and self.replay_match and self.cost_match
+        return (self.decisions_match and self.replay_match and self.cost_match
+                and self.missed_steps == self.expected_missed and not self.unexpected)
 
 
 @dataclass
@@ -84,7 +88,7 @@ class Verification:
 
 #: Keys of the JSON summary that are left out while they have no value (as the runner never reached them).
 _OPTIONAL = {"discovery_server", "graph_seconds", "sim_ready_seconds", "mission_seconds", "bag_wait_seconds",
-             "bag_recovered", "bag_messages", "interrupted", "hosts"}
+             "bag_recovered", "bag_messages", "interrupted", "hosts", "timing"}
 
 
 @dataclass
@@ -116,6 +120,8 @@ class SwarmSummary:
     shm_files_removed: int = 0
     processes: Usage | None = None  # after the teardown
     hosts: HostsReport | None = None  # a multi-host run (--hosts)
+    #: the belief nodes' timing: step_period (s), miss_after (watchdog, 0: off), max_lead_steps (lead check, 0: off)
+    timing: dict[str, float] | None = None
     bag_recovered: list[str] | None = None
     bag_messages: dict[str, int] | None = None
     interrupted: str | None = None
@@ -154,7 +160,7 @@ def _check_dict(v: Verification) -> dict[str, Any]:
     d["per_drone"] = [{k: x for k, x in asdict(r).items()
                        if (x is not None or k not in ("baseline_cost", "first_missing_step", "first_mismatch_step",
                                                       "other_baseline_costs"))
-                       and (x or k != "missed_steps")}
+                       and (x or k not in ("missed_steps", "expected_missed", "unexpected"))}
                       for r in v.per_drone]
     if v.baseline is None:
         del d["baseline"]

@@ -30,10 +30,21 @@ from drone_energy.swarm.children import (
     start_sim,
     stop_order,
 )
+from drone_energy.swarm.expected import Schedule, Window
 from drone_energy.swarm.faults import FaultInjector
 from drone_energy.swarm.monitor_link import MonitorLink
 from drone_energy.swarm.multihost import MultiHost, require_hosts
-from drone_energy.swarm.options import PREFIX, RECORDED, SwarmOptions, groups, participants, use_server, validate
+from drone_energy.swarm.options import (
+    FREE_MAX_LEAD_STEPS,
+    FREE_MISS_AFTER,
+    PREFIX,
+    RECORDED,
+    SwarmOptions,
+    groups,
+    participants,
+    use_server,
+    validate,
+)
 from drone_energy.swarm.report import SwarmSummary
 from drone_energy.swarm.transport import transport_env
 from drone_energy.swarm.verify import verify
@@ -87,6 +98,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         discovery="server" if server else "localhost", domain_id=domain, run_dir=str(run_dir), bag=opts.record_dir,
         model_hash=params.hash())
     sim_result: dict | None = None
+    schedule = Schedule()
     try:
         address = None
         if multi:
@@ -118,6 +130,12 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
             # stamp clock's lead check (a stamp "behind" the node clock after such a wait) stay off.
             common["miss_after"] = 0.0
             common["max_lead_steps"] = 0.0
+        else:
+            # Free mode runs on the wall clock: a step's stamp is its time (the sim's step_period is 1/rate too),
+            # so the nodes' watchdog and stamp lead check are on, at belief_node's documented defaults.
+            common.update(step_period=1.0 / opts.rate, miss_after=FREE_MISS_AFTER, max_lead_steps=FREE_MAX_LEAD_STEPS)
+        s.timing = {k: float(common[k]) for k in ("miss_after", "max_lead_steps")}
+        s.timing["step_period"] = float(common.get("step_period", 1.0))
         launched = time.monotonic()
         crash = {f.drone: f.step for f in opts.faults if f.target == "drone"}
         belief_children = []
@@ -166,6 +184,7 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
         injector.crashed()  # a victim that died on the last step
         if multi:
             s.errors.extend(multi.finish())
+        schedule = _schedule(injector, drone_child, multi)
         for c in injector.killed:
             c.killed = True
         if monitor.first_reading_at is not None:
@@ -210,15 +229,37 @@ def run_swarm(opts: SwarmOptions) -> SwarmSummary:
     if s.interrupted:
         s.errors.append(s.interrupted)
     if monitor is not None and sim_result is not None:
-        s.check = verify(opts, params, policy, steps, monitor, sim_result, run_dir)
+        s.check = verify(opts, params, policy, steps, monitor, sim_result, run_dir, schedule)
         if not s.check.decisions_match:
-            s.errors.append(f"drones whose decisions or costs differ from the offline policy: "
-                            f"{s.check.mismatched_drones[:20]}")
+            s.errors.append(f"drones that fail the offline check (decisions, costs, or their predict-only and "
+                            f"straggler steps against the fault schedule): {s.check.mismatched_drones[:20]}")
+        # A straggler or predict-only step the fault schedule does not explain fails the run (exit 1).
+        for r in s.check.per_drone[:1000]:
+            s.errors.extend(f"drone {r.drone}: {u}" for u in r.unexpected)
+        del s.errors[40:]
     if monitor is not None and monitor.bad:
         s.errors.extend(monitor.bad[:5])
     s.wall_seconds = time.monotonic() - t0
     (run_dir / "summary.json").write_text(json.dumps(s.to_dict(), indent=1))
     return s
+
+
+def _schedule(injector: FaultInjector, drone_child: dict[int, Child], multi: MultiHost | None) -> Schedule:
+    """The runner's own record of the faults it injected, for the offline check (swarm/expected.py)."""
+    out = Schedule()
+    for f in injector.fired:
+        if f.target != "drone" or f.restart:  # a restarted drone is expected to miss nothing
+            continue
+        out.killed[f.drone] = f.step
+        for i, c in drone_child.items():  # the rest of its belief group went down with it
+            if c is drone_child[f.drone] and i != f.drone:
+                out.killed_with[i] = f.step
+    if multi is not None:
+        for e in multi.report.link_events:
+            drones = frozenset(i for i, h in enumerate(multi.drone_host) if h == e.host)
+            up = e.up_at if e.up_at is not None else float("inf")
+            out.windows.append(Window(drones, multi.t0 + e.down_at, multi.t0 + up, e.loss))
+    return out
 
 
 def _both(first, second):

@@ -1,9 +1,11 @@
 """The offline verification of a swarm mission: decisions against the core, costs against the evaluator.
 
-Every drone's recorded readings are replayed through a fresh `onboard.DroneController` (the
-decisions must be identical), and `evaluate.simulate` runs on the same seed's draws (every
-decision and every drone's cost must equal the mission's). Writes the mission record
-(mission.json) that `drone-energy figures` plots. No ROS.
+The reference is the vectorized evaluator `evaluate.simulate` on the same seed's draws, with the
+predict-only and uncharged steps the fault schedule explains (swarm/expected.py): every decision and
+every drone's cost must equal the mission's, and the steps a drone took predict-only must be the
+expected ones. Every drone's recorded readings are also replayed through a fresh
+`onboard.DroneController` (the node's class: its decisions are a function of its readings). Writes
+the mission record (mission.json) that `drone-energy figures` plots. No ROS.
 """
 
 from __future__ import annotations
@@ -17,8 +19,9 @@ import numpy as np
 from drone_energy.evaluate import draw, simulate
 from drone_energy.figures import mission_record
 from drone_energy.model import ModelParams
-from drone_energy.onboard import DroneController, missions_with_late_steps
+from drone_energy.onboard import DroneController
 from drone_energy.policies import Policy, policy_from_spec
+from drone_energy.swarm.expected import Schedule, Timeline, expect, judge
 from drone_energy.swarm.monitor_link import MonitorLink, series
 from drone_energy.swarm.options import SwarmOptions
 from drone_energy.swarm.report import BaselineResult, DroneResult, Verification
@@ -26,8 +29,9 @@ from msg_adapters.battery import gauge_channel
 
 
 def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, monitor: MonitorLink,
-           sim_result: dict, run_dir: Path) -> Verification:
-    """Check what the monitor saw against the core; `sim_result` is the sim_node's result file."""
+           sim_result: dict, run_dir: Path, schedule: Schedule | None = None) -> Verification:
+    """Check what the monitor saw against the core; `sim_result` is the sim_node's result file, `schedule`
+    the runner's record of the faults it injected (none: an empty one)."""
     if opts.pads:  # the reference is the pads simulator (swarm/verify_pads.py)
         from drone_energy.swarm.verify_pads import verify_pads
 
@@ -35,19 +39,25 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
     n = opts.drones
     d = draw(params, n, opts.seed, steps=steps)
     sim_rows = sim_result["per_drone"]
-    # A decision after its step's deadline was not applied (the sim charged 0): the offline mission must
-    # do the same at those steps to be the same mission. A step a drone reports predict-only (no reading
-    # in its belief: the reading never reached it, e.g. its link was down) is predict-only offline too.
+    expected = expect(opts.mode, n, schedule or Schedule(), Timeline.of(sim_result))
+    # What the drones reported (a belief whose reading is NaN: a step taken predict-only) and what the plant
+    # recorded (a decision after its step closed: charged 0) are judged against the schedule; the offline
+    # mission then takes predict-only exactly the steps the schedule requires or allows, and charges nothing
+    # where the plant charged nothing.
     late = [set(r["straggler_steps"]) for r in sim_rows]
     with monitor.lock:
-        unheard = [{t for t, b in monitor.beliefs[i].items() if t < steps and math.isnan(b["reading"])}
-                   for i in range(n)]
-    if opts.mode == "free" or any(late) or any(unheard):
-        costs, offline_actions = missions_with_late_steps(params, policy, d, late, channel=gauge_channel,
-                                                          silence_steps=opts.silence_steps, unheard=unheard)
-    else:
-        costs, _, traj = simulate(params, policy, d, keep=True, channel=gauge_channel)
-        offline_actions = traj.action
+        reported = [{t for t, b in monitor.beliefs[i].items() if t < steps and math.isnan(b["reading"])}
+                    for i in range(n)]
+    judged = [judge(expected[i], reported[i], late[i]) for i in range(n)]
+    predict_only = np.zeros((n, steps), dtype=bool)
+    unapplied = np.zeros((n, steps), dtype=bool)
+    for i in range(n):
+        predict_only[i, sorted(judged[i][0])] = True
+        unapplied[i, sorted(late[i])] = True
+    # The vectorized evaluator, not the node's DroneController: the decisions are recomputed by other code.
+    costs, _, traj = simulate(params, policy, d, keep=True, channel=gauge_channel, predict_only=predict_only,
+                              unapplied=unapplied, silence_steps=opts.silence_steps)
+    offline_actions = traj.action
     base = None
     if opts.baseline:
         base, _, _ = simulate(params, policy_from_spec(opts.baseline, params), d, channel=gauge_channel)
@@ -73,7 +83,8 @@ def verify(opts: SwarmOptions, params: ModelParams, policy: Policy, steps: int, 
             drone=i, cost=ros_cost, offline_cost=float(costs[i]), decisions_match=bool(offline_ok),
             replay_match=bool(replay_ok), cost_match=math.isclose(ros_cost, float(costs[i]), rel_tol=1e-12, abs_tol=1e-12),
             recharges=int(sim_rows[i]["recharges"]), stragglers=int(sim_rows[i]["stragglers"]),
-            decisions_received=len(b), failures=int(sim_rows[i]["failures"]), missed_steps=sorted(unheard[i]),
+            decisions_received=len(b), failures=int(sim_rows[i]["failures"]), missed_steps=sorted(reported[i]),
+            expected_missed=sorted(judged[i][0]), unexpected=judged[i][1],
             baseline_cost=float(base[i]) if base is not None else None,
             other_baseline_costs=[float(c[i]) for c in others] or None)
         if not complete:
