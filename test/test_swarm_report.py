@@ -47,6 +47,7 @@ def test_a_checked_run_flattens_the_check_into_the_json():
     table = format_table(s)
     assert "failsafe:30 (offline)" in table and "graph 1.5 s" in table and "total" in table
     assert "CPU 1.5 s in children" in table
+    assert "2 of 2 drones match; predict-only steps 0 (expected 0), stragglers 0" in table
 
 
 def test_more_baselines_get_their_own_columns_and_totals():
@@ -67,14 +68,20 @@ def test_a_multi_host_run_reports_its_hosts_link_faults_and_missed_steps():
     from drone_energy.swarm.multihost import HostsReport, LinkEvent
 
     rows = [DroneResult(i, 10.0, 10.0, True, True, True, 1, 3 * (1 - i), 20, 0,
-                        missed_steps=[4, 5, 6, 9] if i == 0 else []) for i in range(2)]
+                        missed_steps=[4, 5, 6, 9] if i == 0 else [], expected_missed=[4, 5, 6, 9] if i == 0 else [])
+            for i in range(2)]
     check = Verification(True, [], 20.0, 20.0, 10.0, 10.0, 3, rows, None, "m.json")
     hosts = HostsReport(3, "10.213.7.0/24", "10.213.7.1", [1, 2], "UDPv4", [LinkEvent(1, 3, 3.0, 0.0, 1.0, 4.2)])
     s = _summary(check=check, hosts=hosts, wall_seconds=1.0)
     d = json.loads(json.dumps(s.to_dict()))
     assert d["hosts"]["drone_host"] == [1, 2] and d["hosts"]["link_events"][0]["up_at"] == 4.2
     assert d["per_drone"][0]["missed_steps"] == [4, 5, 6, 9] and "missed_steps" not in d["per_drone"][1]
+    s.timing = {"miss_after": 1.5, "max_lead_steps": 3.0, "step_period": 0.2}
     table = format_table(s)
+    assert "onboard timing: watchdog after 1.5 periods, lead check 3 periods (period 0.2 s)" in table
+    assert "2 of 2 drones match; predict-only steps 4 (expected 4), stragglers 3" in table
+    s.check.per_drone[0].expected_missed = [4, 5, 6]  # step 9 not explained by the fault schedule
+    assert "1 of 2 drones match; predict-only steps 4 (expected 3)" in format_table(s)
     assert "3 hosts on 10.213.7.0/24 (ground 10.213.7.1, UDPv4); host 1's link down for 3.2 s from step 3" in table
     assert "drone 0: 4-6, 9" in table
     assert "hosts" not in _summary().to_dict()

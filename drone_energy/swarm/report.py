@@ -208,6 +208,18 @@ def format_table(s: SwarmSummary) -> str:
         if pc.ground_steps != pc.offline_ground_steps:
             lines.append(f"pads: {pc.ground_steps} queue steps on the ground (offline {pc.offline_ground_steps}): "
                          "the charger did not answer and drones landed (the fallback)")
+    if check is not None:
+        missed = sum(len(r.missed_steps) for r in check.per_drone)
+        expected = sum(len(r.expected_missed) for r in check.per_drone)
+        failing = [r.drone for r in check.per_drone if not r.ok]
+        lines.append(f"offline check (evaluate.simulate on the same draws, the faults as the runner injected them): "
+                     f"{len(check.per_drone) - len(failing)} of {len(check.per_drone)} drones match; predict-only "
+                     f"steps {missed} (expected {expected}), stragglers {check.stragglers}")
+    if s.timing is not None:
+        lines.append("onboard timing: " + (
+            f"watchdog after {s.timing['miss_after']:g} periods, lead check {s.timing['max_lead_steps']:g} periods "
+            f"(period {s.timing['step_period']:g} s)" if s.timing["miss_after"] > 0 else
+            "stamps number the steps (lockstep): watchdog and lead check off"))
     t = [f"wall {s.wall_seconds:.1f} s"]
     for value, label in ((s.graph_seconds, "graph"), (s.sim_ready_seconds, "sim ready"),
                          (s.mission_seconds, "mission"), (s.teardown_seconds, "teardown")):
