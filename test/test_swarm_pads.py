@@ -40,7 +40,10 @@ def test_a_dead_charger_lands_the_queued_drones(tmp_path):
     assert all(r["decisions_received"] == 30 for r in s["per_drone"])  # the mission went on
     assert all(r["replay_match"] for r in s["per_drone"])  # the landings are the client's documented fallback
     # killed when drone 0's decision for step 8 arrives: step 8's round may be cut short, earlier ones are not
-    assert s["mismatched_drones"] and all(s["per_drone"][i]["first_mismatch_step"] >= 8 for i in s["mismatched_drones"])
+    # no fault of a pads run explains a predict-only step or a straggler: the drones fail on their decisions only
+    assert not any("unexpected" in r for r in s["per_drone"]), s["errors"]
+    assert s["mismatched_drones"] and all((s["per_drone"][i]["first_mismatch_step"] or -1) >= 8
+                                          for i in s["mismatched_drones"]), s["per_drone"]
     pads = s["pads"]
     assert pads["ground_steps"] > 0 == pads["offline_ground_steps"]  # landed (they wait in the air otherwise)
     assert sum(r["failures"] for r in s["per_drone"]) == 0  # a landed drone cannot fall

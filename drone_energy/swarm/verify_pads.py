@@ -30,6 +30,7 @@ from drone_energy.pads.onboard import PadController
 from drone_energy.pads.params import PadParams, load_pads
 from drone_energy.pads.policies import TableRequests
 from drone_energy.pads.sim import PadSim, draw_swarms
+from drone_energy.swarm.expected import Expected, judge
 from drone_energy.swarm.monitor_link import MonitorLink, series
 from drone_energy.swarm.options import SwarmOptions
 from drone_energy.swarm.report import BaselineResult, DroneResult, PadCheck, Verification
@@ -99,10 +100,15 @@ def verify_pads(opts: SwarmOptions, params: ModelParams, policy, steps: int, mon
                                 ((charge[i], "charge"), (kinds[i], "kind"), (bought[i], "bought")))
         cost = float(rows[i]["discounted_cost"])
         offline = float(sim.discounted[0, i])
+        # The pads simulator has every reading and every decision on time: no fault of a pads run (the
+        # charger's kill among them) explains a predict-only step or a straggler.
+        reported = {t for t in range(steps) if t in b and math.isnan(reading[i][t])}
+        expected, unexpected = judge(Expected(), reported, set(rows[i]["straggler_steps"]))
         row = DroneResult(
             drone=i, cost=cost, offline_cost=offline, decisions_match=bool(same), replay_match=bool(replayed),
             cost_match=math.isclose(cost, offline, rel_tol=1e-12, abs_tol=1e-12), recharges=int(rows[i]["recharges"]),
             stragglers=int(rows[i]["stragglers"]), decisions_received=len(b), failures=int(rows[i]["failures"]),
+            missed_steps=sorted(reported), expected_missed=sorted(expected), unexpected=unexpected,
             baseline_cost=float(instant[i]))
         if not complete:
             row.first_missing_step = next(t for t in range(steps) if t not in b)
