@@ -40,8 +40,9 @@ EDGE = 0.1
 #: it, in order, only then (measured: a host-1 drone's decisions 2 steps of 1 s after the link came back).
 REPAIR = 3.5
 #: Free mode: the largest share of a drone's steps (outside fault windows) that may be late or predict-only.
-#: The sim's clock does not wait; on the 2-core test machine shared with other runs a few steps in a hundred
-#: came late at 5 steps/s. Ten times that fails the run: the timing code, not the machine, would be at fault.
+#: The sim's clock does not wait. Measured on the shared 2-core machine (load average 5-11), 100-step missions:
+#: no late step at 5 or 10 steps/s (3 and 10 drones); at 20 steps/s one drone of 10 had 6 late steps, 3 of them
+#: predict-only (its watchdog, 75 ms after the stamp). Past a tenth of the steps the node is at fault, not the load.
 FREE_SHARE = 0.1
 
 
