@@ -101,6 +101,7 @@ def test_grouped_nodes_through_a_discovery_server(tmp_path):
                      "--run-dir", str(run))
     assert code == 0, s["errors"]
     assert s["belief_processes"] == 2 and s["discovery"] == "server" and s["decisions_match"]
+    assert not any("missed_steps" in r or r["stragglers"] for r in s["per_drone"])  # no fault, no missed step
     assert s["total_cost"] == s["offline_total_cost"]
     names = set(_children(run).values())
     assert {"discovery_server", "belief_group_0-1", "belief_group_2-3", "sim_node"} <= names
@@ -183,6 +184,7 @@ def test_sigkilled_recorder_leaves_a_readable_bag(tmp_path):
                      "--run-dir", str(tmp_path / "run"))
     assert code == 0, s["errors"]
     assert s["fault_killed"] == ["recorder"] and s["decisions_match"]
+    assert not any("missed_steps" in r or r["stragglers"] for r in s["per_drone"])  # the drones never noticed
     assert s["bag_recovered"]  # the file the recorder never finished, rewritten up to its last flushed chunk
     reader = bag.BagReader(record)
     assert reader.incomplete == []

@@ -18,7 +18,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the draws; drone i is episode i (default 0)")
     p.add_argument("--steps", type=int, default=0, help="mission length in steps (default: the model horizon T)")
     p.add_argument("--mode", choices=("lockstep", "free"), default="lockstep")
-    p.add_argument("--rate", type=float, default=10.0, help="free mode: steps per second (default 10)")
+    p.add_argument("--rate", type=float, default=10.0,
+                   help="free mode: steps per second on the wall clock (default 10); the belief nodes' watchdog and "
+                        "stamp lead check are on")
     p.add_argument("--group", type=int, default=1, metavar="K",
                    help="drones per belief process, on one shared executor (default 1: one process per drone)")
     p.add_argument("--discovery", choices=("auto", "localhost", "server"), default="auto",
