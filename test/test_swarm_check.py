@@ -98,6 +98,12 @@ def test_a_link_down_fixes_every_step_but_its_edges():
     # a reading sent within EDGE of the cut may or may not have crossed it
     tl.published[5] = 105.5 - EDGE / 2
     assert 5 in expect("lockstep", 1, sched, tl)[0].missed_allowed
+    # the cut took effect while `ip` ran (from 104.7 to 105.5 s; back between 107.5 and 110.5 s): step 5 may have
+    # missed it, only step 6 (opened and closed between 105.5 and 107.5 s) surely did
+    slow = Schedule(windows=[Window(frozenset({0}), 105.5, 110.5, down_from=104.7, up_from=107.5)])
+    tl = _timeline(20)
+    e = expect("lockstep", 1, slow, tl)[0]
+    assert e.missed_required == {6} and e.missed_allowed == {5, 6, 7, 8, 9, 10}
 
 
 def test_a_lossy_link_allows_its_window_and_requires_nothing():

@@ -51,9 +51,11 @@ class Window:
     """A stretch of time (CLOCK_MONOTONIC s) in which the link of `drones` was down (loss 0) or lossy."""
 
     drones: frozenset[int]
-    down: float
-    up: float
+    down: float  # the link was cut by then (the cutting command had returned) ...
+    up: float  # ... and back by then
     loss: float = 0.0
+    down_from: float | None = None  # ... but not before this (the command began); None: at `down`
+    up_from: float | None = None  # ... and not back before this; None: at `up`
 
 
 @dataclass
@@ -107,13 +109,16 @@ def expect(mode: str, drones: int, schedule: Schedule, timeline: Timeline) -> li
         out[i].late_required |= set(range(k + 1, steps))
         out[i].late_allowed |= set(range(k, steps))
     for w in schedule.windows:
+        # may: the link could have been cut [down_from, up]; must: it surely was (down, up_from)
+        first = w.down if w.down_from is None else w.down_from
+        last = w.up if w.up_from is None else w.up_from
         for t in range(steps):
             o, pub, c = timeline.opened[t], timeline.published[t], timeline.closed[t]
             # Free mode sends a step's readings once; lockstep re-sends them until the step closes.
             last_send = pub if mode == "free" else c
-            may_miss = pub > w.down - EDGE and o < w.up + EDGE
-            may_be_late = c > w.down - EDGE and o < w.up + REPAIR
-            must_miss = not w.loss and o > w.down + EDGE and last_send < w.up - EDGE
+            may_miss = pub > first - EDGE and o < w.up + EDGE
+            may_be_late = c > first - EDGE and o < w.up + REPAIR
+            must_miss = not w.loss and o > w.down + EDGE and last_send < last - EDGE
             for i in w.drones:
                 e = out[i]
                 if may_miss:

@@ -54,8 +54,11 @@ class LinkEvent:
     step: int  # the step whose first decision triggered it
     seconds: float
     loss: float
-    down_at: float  # seconds into the run (monotonic, from the topology's creation)
+    down_at: float  # seconds into the run (monotonic, from the topology's creation), once `ip`/`tc` had cut it
     up_at: float | None = None
+    #: when the command that cut (restored) the link began: the change took effect in between
+    down_from: float | None = None
+    up_from: float | None = None
 
 
 @dataclass
@@ -132,8 +135,9 @@ class MultiHost:
         with self.lock:
             while self.pending and step >= self.pending[0].step:
                 f = self.pending.pop(0)
+                began = time.monotonic() - self.t0
                 self._set(f, down=True)
-                event = LinkEvent(f.host, step, f.seconds, f.loss, time.monotonic() - self.t0)
+                event = LinkEvent(f.host, step, f.seconds, f.loss, time.monotonic() - self.t0, down_from=began)
                 self.report.link_events.append(event)
                 self.active.append((f, event))
                 what = f"drops {f.loss:.0%} of its packets" if f.loss else "down"
@@ -145,8 +149,9 @@ class MultiHost:
             now = time.monotonic() - self.t0
             for f, event in list(self.active):
                 if now >= event.down_at + f.seconds:
+                    event.up_from = now
                     self._set(f, down=False)
-                    event.up_at = now
+                    event.up_at = time.monotonic() - self.t0
                     self.active.remove((f, event))
                     self.say(f"host {f.host}'s link restored after {now - event.down_at:.1f} s")
 
@@ -159,6 +164,7 @@ class MultiHost:
                    for f, _ in self.active]
             out += [f"link fault {f} never started: the mission ended before step {f.step}" for f in self.pending]
             for f, event in self.active:
+                event.up_from = time.monotonic() - self.t0
                 self._set(f, down=False)
                 event.up_at = time.monotonic() - self.t0
             self.active, self.pending = [], []

@@ -258,7 +258,8 @@ def _schedule(injector: FaultInjector, drone_child: dict[int, Child], multi: Mul
         for e in multi.report.link_events:
             drones = frozenset(i for i, h in enumerate(multi.drone_host) if h == e.host)
             up = e.up_at if e.up_at is not None else float("inf")
-            out.windows.append(Window(drones, multi.t0 + e.down_at, multi.t0 + up, e.loss))
+            out.windows.append(Window(drones, multi.t0 + e.down_at, multi.t0 + up, e.loss,
+                                      *(None if v is None else multi.t0 + v for v in (e.down_from, e.up_from))))
     return out
 
 
