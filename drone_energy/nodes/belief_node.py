@@ -330,11 +330,15 @@ class BeliefNode(Node):
         self.last_reason = reason
         self.unhealthy = reason == "unhealthy"
         if reason is not None:
+            # Every rejected reading leaves its step predict-only (docs/guide/runtime.md): its value never reaches
+            # the filter, even when it has one (a stale reading does). An unhealthy battery also forces the failsafe.
             self._reject(reason)
+            reading = None
         else:
             self.accepted += 1
             self.window.accepted += 1
-        out.append(self._decide(r.percent, failsafe=self.unhealthy))
+            reading = r.percent
+        out.append(self._decide(reading, failsafe=self.unhealthy))
         return [d for d in out if d is not None]
 
     def _decide(self, reading: float | None, failsafe: bool = False) -> Decision | None:
