@@ -32,7 +32,8 @@ SEC = 1_000_000_000
 class World:
     """A SimNode and a helper node on one executor (one context)."""
 
-    def __init__(self) -> None:
+    def __init__(self, wait_until) -> None:
+        self._wait_until = wait_until  # conftest's, spinning the executor between checks
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.helper = rclpy.create_node("helper", context=self.context)
@@ -58,14 +59,11 @@ class World:
             h.create_service(Trigger, f"{ns}/reset_mission", lambda req, res: setattr(res, "success", True) or res)
 
     def wait(self, cond, timeout: float = 20.0, what: str = "condition"):
-        deadline = time.monotonic() + timeout
-        while True:
-            value = cond()
-            if value:
-                return value
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+        def spun():
             self.executor.spin_once(timeout_sec=0.02)
+            return cond()
+
+        return cond() or self._wait_until(spun, timeout=timeout, interval=0.0, what=what)
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -75,8 +73,8 @@ class World:
 
 
 @pytest.fixture
-def world():
-    w = World()
+def world(wait_until):
+    w = World(wait_until)
     try:
         yield w
     finally:
