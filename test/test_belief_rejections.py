@@ -20,9 +20,9 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
+from belief_harness import SEC, battery
+from belief_harness import belief_node as in_process
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from ros_probe import exe
 from sensor_msgs.msg import BatteryState
@@ -33,20 +33,11 @@ from drone_energy.config import load_file
 from drone_energy.nodes.belief_node import REJECT_REASONS, BeliefNode
 from drone_energy.onboard import DroneController
 from drone_energy.policies import policy_from_spec
-from msg_adapters.battery import OcvCurve, fill_battery_state
+from msg_adapters.battery import OcvCurve
 from msg_adapters.runtime import parse_belief
 
-SEC = 1_000_000_000
 POLICY = "static:30,80"
 PARAMS, _ = load_file(None)
-
-
-def battery(stamp_ns: int, fraction: float, voltage: float = math.nan, **fields) -> BatteryState:
-    msg = BatteryState()
-    fill_battery_state(msg, stamp_ns, fraction, voltage)
-    for name, value in fields.items():
-        setattr(msg, name, value)
-    return msg
 
 
 # ------------------------------------------------------------------ end to end
@@ -121,15 +112,8 @@ OCV = OcvCurve()
 
 @pytest.fixture
 def belief_node():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = BeliefNode(context=context, start_parameter_services=False,
-                      parameter_overrides=[Parameter(k, value=v) for k, v in SWEEP_PARAMS.items()])
-    try:
+    with in_process(**SWEEP_PARAMS) as node:
         yield node
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 class Sweep:
