@@ -5,7 +5,7 @@
   actors, with the DP's s_t and S_t marked (and the paper's reported values).
 * `mission_trajectory`: one drone of a recorded swarm mission (the runner's
   mission.json): true level, belief mean with its 95% band, readings, x_safe,
-  the s_t threshold and the recharge events.
+  the s_t threshold of the policy the mission flew and the recharge events.
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from drone_energy import belief
+from drone_energy.errors import DroneEnergyError
 from drone_energy.model import FULL, ModelParams
-from drone_energy.policies import Policy, TablePolicy
+from drone_energy.policies import Policy, TablePolicy, policy_from_spec
 
 STEPS = (0, 25, 45)
 
@@ -105,8 +106,26 @@ def load_mission(path: str | Path) -> dict:
     return doc
 
 
-def mission_trajectory(doc: dict, path: Path, drone: int = 0, dp: TablePolicy | None = None) -> None:
-    """Plot one drone of a mission record."""
+def flown_thresholds(doc: dict, fallback: TablePolicy | None = None) -> tuple[Policy | None, str]:
+    """The policy whose threshold s_t the trajectory shows, and its label: the one the mission flew
+    (its `policy` spec, rebuilt on the record's model) when it has (s_t, S_t), else `fallback`."""
+    spec = str(doc.get("policy") or "")
+    try:
+        flown = policy_from_spec(spec, ModelParams.from_mapping(doc["model"])) if spec else None
+    except DroneEnergyError:
+        flown = None  # e.g. an actor directory of another machine: say what is shown instead
+    if flown is not None and hasattr(flown, "thresholds"):
+        return flown, spec
+    return fallback, (f"{fallback.name}; {spec or 'the flown policy'} has no s_t" if fallback is not None else "")
+
+
+def mission_trajectory(doc: dict, path: Path, drone: int = 0, dp: TablePolicy | None = None) -> np.ndarray | None:
+    """Plot one drone of a mission record; returns the threshold s_t drawn (NaN where none), or None.
+
+    The threshold is that of the policy the mission flew (`flown_thresholds`), so a mission flown
+    with `risk:0.001` shows the constrained table's s_t, not the paper objective's; `dp` is drawn
+    only when the flown policy has no thresholds (a DDPG actor).
+    """
     plt = _pyplot()
     params = ModelParams.from_mapping(doc["model"])
     d = doc["drones"][drone]
@@ -122,10 +141,12 @@ def mission_trajectory(doc: dict, path: Path, drone: int = 0, dp: TablePolicy | 
     ax.plot(steps, mean, "b-", lw=1.2, label="belief mean")
     ax.plot(steps, reading, "o", color="orange", ms=3, label="readings y_t")
     ax.axhline(params.x_safe, color="gray", ls=":", label="x_safe")
-    if dp is not None:
-        s, _ = dp.thresholds(steps, np.asarray(d["var"], dtype=float))
-        ax.step(steps, np.where(np.isfinite(s), s, np.nan), where="mid", color="r", ls="--", lw=1,
-                label="threshold s_t (exact DP)")
+    shown, label = flown_thresholds(doc, dp)
+    threshold = None
+    if shown is not None:
+        s, _ = shown.thresholds(steps, np.asarray(d["var"], dtype=float))
+        threshold = np.where(np.isfinite(s), s, np.nan)
+        ax.step(steps, threshold, where="mid", color="r", ls="--", lw=1, label=f"threshold s_t ({label})")
     events = np.flatnonzero(charge > 0)
     for i, t in enumerate(events):
         ax.annotate("", (t, mean[t] + charge[t]), (t, mean[t]),
@@ -140,3 +161,4 @@ def mission_trajectory(doc: dict, path: Path, drone: int = 0, dp: TablePolicy | 
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return threshold
