@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drone_energy.evaluate import evaluate
-from drone_energy.model import ModelParams
+from drone_energy.model import ModelParams, holding_cost
 from drone_energy.policies import TablePolicy
 from drone_energy.solver import gaussian_smooth, solve_discretized, solve_exact, solve_stationary
 
@@ -58,10 +58,64 @@ def test_sS_structure_other_parameters():
     assert np.all((sol.S - sol.s)[:10, 0] > (base.S - base.s)[:10, 0] + 5)
 
 
-def test_default_thresholds_near_independent_solver(exact):
-    assert exact.value == pytest.approx(88.04, abs=0.01)
-    assert exact.s[0, 0] == pytest.approx(23, abs=1)
-    assert exact.S[0, 0] == pytest.approx(36, abs=1)
+def _normal_pdf(z, m, sd):
+    return np.exp(-0.5 * ((z - m) / sd) ** 2) / (sd * math.sqrt(2 * math.pi))
+
+
+def _brute_expected_h(p, means, sd, nodes=48):
+    """E h(Z), Z ~ N(means, sd^2), by Gauss-Legendre on each smooth piece of h (it jumps at 0 and
+    bends at x_safe), over +-12 sd: quadrature of `model.holding_cost`, not the solver's closed form."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    out = np.zeros(means.size)
+    for a, b in ((-np.inf, 0.0), (0.0, p.x_safe), (p.x_safe, np.inf)):
+        lo, hi = np.maximum(means - 12 * sd, a), np.minimum(means + 12 * sd, b)
+        half, mid = (hi - lo) / 2, (hi + lo) / 2
+        z = mid[:, None] + half[:, None] * x[None, :]
+        out += np.where(hi > lo, half * ((holding_cost(p, z) * _normal_pdf(z, means[:, None], sd)) @ w), 0.0)
+    return out
+
+
+def brute_force_dp(p: ModelParams, dx: float):
+    """The belief MDP of docs/concepts/model.md solved by brute force, written here from the model's
+    definition alone: the Kalman variances by their recursion, every state on a grid of step dx
+    against every charge-to level on it (no (s, S) structure assumed), E V by dense quadrature.
+    Returns E V_0 and the (s_t, S_t) read off the decisions (s_t to within one grid step)."""
+    grid = np.arange(-40.0, 130.0 + dx / 2, dx)
+    r, v, var = p.sd_observation**2, p.initial_sd**2, []
+    for _ in range(p.horizon):
+        v = v * r / (v + r)
+        var.append(v)
+        v += p.sd_consumption**2
+    u = np.linspace(-8, 8, 321)
+    wu = np.exp(-0.5 * u * u) / np.exp(-0.5 * u * u).sum()
+    allowed = (grid[None, :] > grid[:, None]) & (grid[None, :] <= 100.0)  # charge to y > x, y <= 100
+    V, s, S = np.zeros(grid.size), np.empty(p.horizon), np.empty(p.horizon)
+    for t in range(p.horizon - 1, -1, -1):
+        prior = var[t] + p.sd_consumption**2  # of x + a - D given the belief; the next mean moves by q
+        q = prior**2 / (prior + r) if t + 1 < p.horizon else 0.0
+        ev = np.interp((grid - p.mean_consumption)[:, None] + math.sqrt(q) * u[None, :], grid, V) @ wu
+        after = _brute_expected_h(p, grid - p.mean_consumption, math.sqrt(prior)) + p.discount * ev
+        charge = p.fixed_cost + p.unit_cost * (grid[None, :] - grid[:, None]) + after[None, :]
+        best = np.where(allowed, charge, np.inf).min(axis=1)
+        V = np.minimum(after, best)
+        s[t] = grid[(best < after) & (grid > 0)].max() + dx  # the first state that keeps flying
+        S[t] = grid[np.argmin(np.where(grid <= 100.0, after + p.unit_cost * grid, np.inf))]
+    v0 = p.initial_sd**2
+    m0_sd = math.sqrt((v0 / (v0 + r)) ** 2 * (v0 + r))  # xhat_0 = xbar0 + k0 (y_0 - xbar0)
+    return float(np.interp(p.initial_mean + m0_sd * u, grid, V) @ wu), s, S
+
+
+def test_default_thresholds_match_an_independent_brute_force_solver(exact):
+    # Tolerances: the brute force's own grid error. Its E V_0 moves by 0.019 from dx 0.5 to 0.25 and by
+    # 0.007 from 0.25 to 0.1 (88.0270, 88.0460, 88.0389 against the solver's 88.0387); its s_t is only
+    # known to one grid step (the last charging state + dx), its S_t to the grid (measured max 0.12).
+    dx = 0.25
+    value, s, S = brute_force_dp(exact.params, dx)
+    assert value == pytest.approx(exact.value, abs=0.02)
+    assert np.max(np.abs(s - exact.s[:, 0])) <= dx
+    assert np.max(np.abs(S - exact.S[:, 0])) <= dx
+    # the figures the docs quote (docs/concepts/policy.md, results/paper_comparison.md)
+    assert round(exact.value, 2) == 88.04 and (round(exact.s[0, 0]), round(exact.S[0, 0])) == (23, 36)
 
 
 def test_inflated_variance_columns_are_more_conservative(exact):
