@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drone_energy import belief
 from drone_energy.evaluate import Plant, draw, simulate
-from drone_energy.model import ModelParams, next_level, step_cost
+from drone_energy.model import ModelParams, clip_action, next_level, step_cost
 from drone_energy.onboard import DroneController, missions_with_late_steps
 from drone_energy.policies import FailsafePolicy, StaticPolicy, TablePolicy
 from drone_energy.solver import solve_exact
@@ -91,7 +92,20 @@ def test_missions_with_late_steps(dp_table):
     late_costs, late_commanded = missions_with_late_steps(p, dp_table, d, [{t}, set(), set(), set()])
     assert late_commanded[0, t] == traj.action[0, t]  # it was decided, just not applied
     assert late_costs[0] != costs[0] and late_costs[1:].tolist() == costs[1:].tolist()
-    plant = Plant(p, d)
-    for step in range(p.horizon):  # the same mission by hand: charge 0 at t, commanded charges elsewhere
-        plant.apply(np.where(np.arange(4) == 0, 0.0 if step == t else late_commanded[0, step], late_commanded[:, step]))
-    assert plant.discounted.tolist() == late_costs.tolist()
+    # The same mission by hand, from the model and the filter alone (no DroneController, nothing of
+    # the function's output fed back): the array filter and `policy.act` decide, the true level follows
+    # `next_level` and pays `step_cost`, with drone 0's charge at t not applied but believed.
+    # Tolerance 1e-9: the controller takes the scalar path (step_one, act_one), the same formulas.
+    x, b, believed = d.x0.copy(), None, np.zeros(4)
+    cost, want = np.zeros(4), np.zeros((4, p.horizon))
+    for step in range(p.horizon):
+        y = x + d.noise[:, step]
+        b = belief.initial(p, y) if step == 0 else belief.step(p, b, believed, y)
+        believed = clip_action(b.mean, dp_table.act(step, b.mean, b.var, y))
+        want[:, step] = believed
+        applied = np.where(np.arange(4) == 0, 0.0, 1.0) * believed if step == t else believed
+        cost += p.discount**step * step_cost(p, x, applied, d.consumption[:, step])
+        x = next_level(x, applied, d.consumption[:, step])
+    assert late_commanded == pytest.approx(want, abs=1e-9)
+    assert late_costs == pytest.approx(cost, abs=1e-9)
+    assert np.any(want[0, t + 1:] != traj.action[0, t + 1:])  # the late step changed what drone 0 did next
