@@ -17,8 +17,19 @@ def test_scaling_writes_table_and_plot(tmp_path, capsys):
     assert all(r["decisions_match"] == "True" and r["total_cost"] == r["offline_total_cost"] for r in rows)
     assert all(float(r["pss_total_mib"]) > 50 and float(r["cpu_total_s"]) > 0 for r in rows)
     md = (tmp_path / "scaling.md").read_text()
-    assert "Scaling with Swarm Size" in md or "paper's table" in md
-    assert "11,840.0" in md  # the paper's N = 50 row sits beside ours
+    lines = md.splitlines()
+    assert lines[0] == "# Scaling with swarm size: real ROS 2 missions beside the paper's table"
+    assert "Made by `drone-energy experiment scaling --sizes 1 --grouped 2:2 --steps 5` --no-record" in md
+    # every CSV row is a row of the table, the same figures (the md and the csv are one run)
+    for r in rows:
+        assert (f"| {r['drones']} | {r['group']} | {r['belief_processes']} ({r['participants']}) | {r['discovery']} "
+                f"| {r['wall_s']} | {r['graph_s']} | {r['mission_s']} | {r['cost_per_drone']} ({r['cost_se']}) "
+                f"| {r['total_cost']} | {r['offline_total_cost']} | yes |") in md
+    # the paper's table "Scaling with Swarm Size" sits beside ours, whole
+    at = lines.index("| N | training time (s) | avg cost per drone | total system cost |")
+    assert lines[at + 2:at + 7] == ["| 1 | 1,238.5 | 235.4 | 235.4 |", "| 5 | 1,241.2 | 235.7 | 1,178.5 |",
+                                    "| 10 | 1,246.8 | 236.1 | 2,361.0 |", "| 20 | 1,254.3 | 236.4 | 4,728.0 |",
+                                    "| 50 | 1,268.9 | 236.8 | 11,840.0 |"]
     assert "old table" not in md and f"{MULTIHOST_MARKERS[0]}\nmulti-host rows\n{MULTIHOST_MARKERS[1]}" in md
     assert replace_marked(md, MULTIHOST_MARKERS, "new rows").count("multi-host rows") == 0
     assert (tmp_path / "scaling.png").stat().st_size > 20_000
