@@ -106,7 +106,12 @@ def test_finding3_resume_waits_for_pre_arm_and_goes_on_at_the_interrupted_item(p
     assert snap["mission_sets"][-1][1] == interrupted and snap["mode"] == "AUTO" and snap["airborne"]
     assert snap["mission_seq"] >= interrupted
     texts = [t for _, t in emu.events if t.startswith("STATUSTEXT Mission")]
-    assert f"STATUSTEXT Mission: {interrupted} WP" in texts[-1] or texts[-1].endswith(" WP")
+    # After the landing (disarm resets ArduCopter's mission) the mission goes on at the interrupted
+    # item and then item by item: the first text after it is that item, the rest follow in order.
+    landed = max(i for i, (_, t) in enumerate(emu.events) if t == "landed and disarmed")
+    resumed = [t for _, t in emu.events[landed:] if t.startswith("STATUSTEXT Mission")]
+    assert resumed, "no mission item after the resume"
+    assert resumed == [f"STATUSTEXT Mission: {k} WP" for k in range(interrupted, interrupted + len(resumed))]
     assert "STATUSTEXT Mission: 1 Takeoff" not in texts  # the mission did not start over
 
 
