@@ -69,8 +69,10 @@ def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until
     procs.start(bridge_args(probe.ns, f"udpout:127.0.0.1:{port}", resume="takeoff", takeoff_altitude=5.0))
     wait_until(lambda: any(math.isfinite(m.percentage) for m in probe.battery), timeout=20, what="telemetry")
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    level = emu.snapshot()["level"]
+    seen = len(probe.battery)
     probe.command_until(40.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
+    with probe.lock:  # the readings from just before the request until the cycle began (its RTL)
+        around = {round(m.percentage * 100) for m in probe.battery[max(0, seen - 1):] if math.isfinite(m.percentage)}
     wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
     for _ in range(5):
         probe.send(25.0)  # a cycle in progress is never restarted
@@ -78,7 +80,11 @@ def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until
     assert probe.states == ["IDLE", "RETURNING", "LANDING", "CHARGING", "RESUMING", "IDLE"]
     snap = emu.snapshot()
     assert len(snap["battery_resets"]) == 1
-    assert abs(snap["battery_resets"][0][1] - (level + 40.0)) < 10.0  # the noisy reading at the request + 40
+    # The target is the bridge's latest reading when the request came, + 40. The emulator's gauge noise
+    # (sd 2 %) makes the true level a poor yardstick (4 sd + rounding + drain is about 10 points), so
+    # compare with the readings the bridge itself published around the request: whole percents on the
+    # wire, so the target is one of them + 40 exactly (BATTERY_RESET carries it rounded to 0.01).
+    assert any(abs(snap["battery_resets"][0][1] - (r + 40.0)) < 1e-6 for r in around), (snap["battery_resets"], around)
     rtl = emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     assert [c[2] for c in rtl] == [mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, mavlink2.MAV_RESULT_ACCEPTED]
     assert len(emu.commands_of(mavlink2.MAV_CMD_BATTERY_RESET)) == 1
