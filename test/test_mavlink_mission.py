@@ -18,6 +18,7 @@ import time
 
 from mavlink_harness import Probe, bridge_args
 from ros_probe import exe
+from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 
 from msg_adapters.mavlink_wire import mavlink2
@@ -45,8 +46,16 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
         with lock:
             beliefs.append(parse_belief(msg))
 
+    readings: list[tuple[float, float]] = []  # (arrival, %), every reading the bridge published
+
+    def on_battery(msg: BatteryState) -> None:
+        if math.isfinite(msg.percentage):
+            with lock:
+                readings.append((time.monotonic(), round(msg.percentage * 100)))  # whole percents on the wire
+
     probe.node.create_subscription(Float32, f"{ns}/recharge_cmd", on_cmd, 100)
     probe.node.create_subscription(Float64MultiArray, f"{ns}/belief", on_belief, 100)
+    probe.node.create_subscription(BatteryState, f"{ns}/battery_state", on_battery, 100)
     port = free_port()
     emu = Emulator(EmulatorConfig(tcp_port=port, seed=21, initial_level=50.0, step_period=PERIOD, rtl_duration=0.3,
                                   land_duration=0.3, takeoff_duration=0.3, heartbeat_period=0.2)).start()
@@ -70,6 +79,7 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
         with lock:
             positive = [(t, a) for t, a in commands if a > 0]
             decided = list(beliefs)
+            heard = list(readings)
 
         def settled():
             x = probe.diag()
@@ -95,10 +105,18 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
     assert len(resets) == started  # one BATTERY_RESET per cycle: no duplicates
     assert len(emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH)) == started
     assert len(emu.commands_of(mavlink2.MAV_CMD_NAV_TAKEOFF)) == started
-    # each reset is a decision of the belief node: the reading it decided on plus its charge
-    targets = [min(100.0, b["reading"] + b["charge"]) for b in decided if b["charge"] > 0 and math.isfinite(b["reading"])]
+    # Each reset is a positive recharge_cmd of the belief node added to the bridge's latest reading
+    # when it arrived (BATTERY_RESET carries it rounded to 0.01, as a float32 param: within 1e-5 below
+    # 100). The true level is no yardstick (gauge noise sd 2 % per message: about 10 points at 4 sd
+    # with rounding and drain); the readings are: whole percents on the wire, so the target is exact
+    # for one of the last readings the probe heard before the command (4 of them: the bridge may have
+    # heard one more than the probe by then).
+    def targets(arrival: float, add: float) -> set[float]:
+        before = [r for t, r in heard if t <= arrival + 0.05][-4:]
+        return {round(min(100.0, r + add), 2) for r in before}
+
     for _, percent in resets:
-        assert any(abs(percent - t) < 10.0 for t in targets), (percent, targets)
+        assert any(abs(percent - t) < 1e-5 for at, add in positive for t in targets(at, add)), (percent, resets)
     # the drone flew the mission: most readings were accepted, and it is back in the air
     accepted = sum(b["accepted"] for b in decided)
     assert accepted >= 0.7 * len(decided)
