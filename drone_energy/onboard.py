@@ -104,18 +104,7 @@ class DroneController:
         else:
             mean, var = belief.step_one(self.params, self._mean, self._var, self.last_charge, y)
         self.missed_in_a_row, failsafe = silence_rule(self.missed_in_a_row, accepted, self.silence_steps, failsafe)
-        if self.after_horizon is None or self.step < self.params.horizon:
-            policy, act_one = self.policy, self._act_one
-        else:
-            policy = self.after_horizon
-            act_one = getattr(policy, "act_one", None)
-        if failsafe:
-            charge = clip_one(mean, FULL - mean)
-        elif act_one is not None:
-            charge = clip_one(mean, float(act_one(self.step, mean, var, y)))
-        else:
-            m = np.array(mean)
-            charge = float(clip_action(m, policy.act(self.step, m, np.array(var), np.array(y))))
+        charge = self.charge_at(self.step, mean, var, y, failsafe)
         d = Decision(self.step, y, accepted, mean, var, charge, self.missed_in_a_row, failsafe)
         self._mean, self._var = mean, var
         self.last_charge = charge
@@ -123,6 +112,21 @@ class DroneController:
         if self.keep:
             self.decisions.append(d)
         return d
+
+    def charge_at(self, t: int, mean: float, var: float, reading: float, failsafe: bool = False) -> float:
+        """The charge step t commands for this belief (no state changes): what `decide` uses, and what the
+        replay asks at a recorded belief (`replay`: a decision on a threshold within float tolerance)."""
+        if failsafe:
+            return clip_one(mean, FULL - mean)
+        if self.after_horizon is None or t < self.params.horizon:
+            policy, act_one = self.policy, self._act_one
+        else:
+            policy = self.after_horizon
+            act_one = getattr(policy, "act_one", None)
+        if act_one is not None:
+            return clip_one(mean, float(act_one(t, mean, var, reading)))
+        m = np.array(mean)
+        return float(clip_action(m, policy.act(t, m, np.array(var), np.array(reading))))
 
     def restore(self, step: int, mean: float, var: float, last_charge: float) -> None:
         """Resume from a known belief after step-1 (e.g. a restarted node)."""

@@ -3,14 +3,30 @@
 For every drone mission of a bag (`drone_energy.mission`), a fresh
 `onboard.DroneController` with the given parameters and policy takes the
 steps again from the recorded inputs: the reading the node used (predict-only
-where the node took none). Each decision is compared, exactly, with what the
-node published: the belief mean, variance, charge and failsafe flag on
-`belief`, and the float32 charge on `recharge_cmd`. Where `battery_state` was
-recorded, every accepted reading must also be what `msg_adapters.battery`
-decodes from one of the drone's recorded BatteryState messages (the adapter
-is re-run too). Where `true_level` was recorded, the mission's discounted
-cost is reported, and each step's recorded cost is checked against
-`model.step_cost` on the recorded levels and charges.
+where the node took none). Each decision is compared with what the node
+published on `belief` (docs/guide/recording.md "Replay tolerance"):
+
+* discrete parts exactly: the step index, accepted, failsafe, missed_in_a_row,
+  and whether the step charges at all (charge > 0);
+* recomputed floats (belief mean, variance, charge amount) within `close`:
+  |a - b| <= ATOL + RTOL * max(|a|, |b|). The same operations on another CPU
+  (another SIMD path in numpy/scipy while the table is solved, another libm)
+  differ in the last bits, about 1e-12 here; the largest difference seen is
+  reported (`MissionResult.max_difference`).
+* A charge/no-charge flip is a cross-machine difference, not a mismatch, only
+  when the recorded belief lies within twice the tolerance of the policy's
+  threshold: this machine's policy, asked at the recorded belief moved by that
+  much, gives both answers (`boundary_steps`, each noted). The replay then
+  goes on from the recorded belief, as it does after any mismatch, so that one
+  wrong decision is counted once, not along every step it influences.
+
+`recharge_cmd` must be exactly the float32 of the charge its belief message
+carries (both recorded, nothing recomputed). Where `battery_state` was
+recorded, every accepted reading must also be, within the tolerance, what
+`msg_adapters.battery` decodes from one of the drone's recorded BatteryState
+messages (the adapter is re-run too). Where `true_level` was recorded, the
+mission's discounted cost is reported, and each step's recorded cost is
+checked against `model.step_cost` on the recorded levels and charges.
 
 Steps missing from the recording (lost messages) are counted as gaps; the
 controller is re-synchronized on the next recorded belief.
@@ -19,7 +35,8 @@ A pad client's mission (its belief messages carry `pad_mode`, docs/guide/pads.md
 is replayed through `pads.onboard.PadController` with the `pads:` parameters given,
 the charger's answers taken from the recorded decisions (`PadController.replay`);
 after a gap its pad state cannot be re-synchronized and the replay of that
-mission stops there (a note says so).
+mission stops there (a note says so). Its floats are compared within the same
+tolerance, but a flipped decision is always a mismatch (no re-synchronization).
 
 On a recording without belief messages (another planner's or a pilot's
 flight: missions from readings, `drone_energy.logs`), `what_if` runs our
@@ -37,6 +54,7 @@ failures (below 0).
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -54,6 +72,26 @@ from drone_energy.policies import Policy
 
 #: At most this many mismatch descriptions are kept per mission.
 KEEP = 5
+#: Tolerance on recomputed floats (% points for the mean and charge, %^2 for the variance), see `close`.
+#: Cross-CPU differences seen: at most 1.2e-11 (8.7e-13 relative) replaying bags/sample_4drones_seed1 on
+#: an AMD EPYC (AVX2), the bag being recorded on another x86 CPU: the means agree bit for bit up to the
+#: first charge, then S_t of the (s, S) table solved here differs in its last bits. 1e-9 + 1e-9 |x| leaves
+#: a margin above 1,000x; a real change of the arithmetic (a formula, a parameter, a float32 rounding:
+#: 6e-8 relative) is far above it.
+RTOL = 1e-9
+ATOL = 1e-9
+
+
+def close(a: float, b: float) -> bool:
+    """Equal within ATOL + RTOL * max(|a|, |b|); NaN matches only NaN, an infinity only itself."""
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return abs(a - b) <= ATOL + RTOL * max(abs(a), abs(b))
+
+
+def tolerance(x: float) -> float:
+    """The `close` tolerance at x."""
+    return ATOL + RTOL * abs(x)
 
 
 @dataclass
@@ -70,6 +108,10 @@ class MissionResult:
     cost: float | None = None  # recorded discounted cost (ground truth)
     cost_steps: int = 0
     cost_mismatches: int = 0
+    boundary_steps: int = 0  # charge/no-charge flipped by a within-tolerance difference at a threshold
+    max_difference: float = 0.0  # largest |replayed - recorded| over mean, variance and charge
+    max_relative_difference: float = 0.0  # ... relative to max(|replayed|, |recorded|)
+    max_difference_at: str = ""  # "step K FIELD" of max_difference
     examples: list[str] = field(default_factory=list)
 
     @property
@@ -83,17 +125,42 @@ class MissionResult:
     def summary(self) -> dict:
         return {k: getattr(self, k) for k in (
             "namespace", "index", "steps", "decision_mismatches", "command_mismatches", "reading_mismatches",
-            "gaps", "commands_recorded", "readings_checked", "cost", "cost_steps", "cost_mismatches", "examples")}
+            "gaps", "commands_recorded", "readings_checked", "cost", "cost_steps", "cost_mismatches", "boundary_steps",
+            "max_difference", "max_relative_difference", "max_difference_at", "examples")}
+
+    def measure(self, step: int, name: str, got: float, want: float) -> bool:
+        """Compare one recomputed float with its recorded value (`close`), keeping the largest difference."""
+        if math.isfinite(got) and math.isfinite(want):
+            diff = abs(got - want)
+            if diff > self.max_difference:
+                self.max_difference, self.max_difference_at = diff, f"step {step} {name}"
+            if diff > 0:
+                self.max_relative_difference = max(self.max_relative_difference, diff / max(abs(got), abs(want)))
+        return close(got, want)
 
 
-def _same(a: float, b: float) -> bool:
-    return a == b or (math.isnan(a) and math.isnan(b))
+def _near_threshold(ctl: DroneController, step: int, b: dict[str, float], reading: float) -> bool:
+    """Whether the policy, asked at the recorded belief moved by up to twice the tolerance (the replayed
+    belief's error plus the threshold's own, both recomputed), both charges and does not."""
+    mean, var = b["mean"], b["variance"]
+    dm, dv = 2 * tolerance(mean), 2 * tolerance(var)
+    charges = [ctl.charge_at(step, mean + i * dm, max(0.0, var + j * dv), reading) > 0
+               for i in (-1, 0, 1) for j in (-1, 0, 1)]
+    return any(charges) and not all(charges)
+
+
+def _in(x: float, values: list[float]) -> bool:
+    """x within tolerance of one of the sorted values."""
+    i = bisect.bisect_left(values, x - tolerance(x))
+    return i < len(values) and close(values[i], x)
 
 
 def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_steps: int = 5,
                    percents: set[float] | None = None, pads: PadParams | None = None) -> MissionResult:
+    """Replay one mission (module doc): the mismatches, boundary steps and largest difference found."""
     res = MissionResult(m.namespace, m.index, m.steps, commands_recorded=bool(m.commands),
                         readings_checked=percents is not None)
+    percents = sorted(percents) if percents is not None else None
     pad_client = bool(m.beliefs) and math.isfinite(m.beliefs[0].get("pad_mode", math.nan))
     ctl = PadController(params, pads or PadParams(), policy, silence_steps) if pad_client else \
         DroneController(params, policy, silence_steps=silence_steps)
@@ -114,16 +181,32 @@ def replay_mission(m: Mission, params: ModelParams, policy: Policy, silence_step
         accepted = bool(b["accepted"])
         reading = float(b["reading"]) if accepted else None
         d = ctl.replay(reading, b["pad_mode"], b["bought"]) if pad_client else ctl.decide(reading)
-        got = (d.mean, d.var, d.charge, float(d.failsafe), float(d.accepted))
-        want = (b["mean"], b["variance"], b["charge"], b["failsafe"], b["accepted"])
-        if not all(_same(x, y) for x, y in zip(got, want, strict=True)):
+        discrete = (float(d.failsafe), float(d.accepted), float(d.missed_in_a_row)) == (
+            b["failsafe"], b["accepted"], b["missed_in_a_row"])
+        floats = [res.measure(step, name, got, b[name])  # every one measured: the largest difference is reported
+                  for name, got in (("mean", d.mean), ("variance", d.var), ("charge", d.charge))]
+        charges_same = (d.charge > 0) == (b["charge"] > 0)
+        matched = discrete and all(floats) and charges_same
+        if not matched and discrete and floats[0] and floats[1] and not pad_client and not d.failsafe \
+                and _near_threshold(ctl, step, b, d.reading):
+            res.boundary_steps += 1
+            res.note(f"step {step}: on the threshold within tolerance, charge replayed {d.charge!r}, "
+                     f"recorded {b['charge']!r} (a cross-machine difference, not a mismatch)")
+        elif not matched:
             res.decision_mismatches += 1
-            res.note(f"step {step}: replay mean/var/charge {d.mean!r}/{d.var!r}/{d.charge!r}, "
-                     f"recorded {b['mean']!r}/{b['variance']!r}/{b['charge']!r}")
-        if m.commands and np.float32(d.charge) != np.float32(m.commands[k]):
+            res.note(f"step {step}: replay mean/var/charge {d.mean!r}/{d.var!r}/{d.charge!r} "
+                     f"failsafe/accepted/missed {d.failsafe:d}/{d.accepted:d}/{d.missed_in_a_row}, recorded "
+                     f"{b['mean']!r}/{b['variance']!r}/{b['charge']!r} {b['failsafe']:.0f}/{b['accepted']:.0f}/"
+                     f"{b['missed_in_a_row']:.0f}")
+        if not matched and not pad_client:
+            # Go on from the recorded belief: one differing decision is counted once, not along every
+            # step it influences (a pad client's pad state cannot be restored: it goes on from its own).
+            ctl.restore(step + 1, b["mean"], b["variance"], b["charge"])
+            ctl.missed_in_a_row = int(b["missed_in_a_row"])
+        if m.commands and np.float32(b["charge"]) != np.float32(m.commands[k]):
             res.command_mismatches += 1
-            res.note(f"step {step}: recharge_cmd {m.commands[k]!r}, replay {np.float32(d.charge)!r}")
-        if percents is not None and accepted and reading not in percents:
+            res.note(f"step {step}: recharge_cmd {m.commands[k]!r}, belief charge {b['charge']!r}")
+        if percents is not None and accepted and not _in(reading, percents):
             res.reading_mismatches += 1
             res.note(f"step {step}: reading {reading!r} is no recorded BatteryState's decoded percent")
     if m.truth:

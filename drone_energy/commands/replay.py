@@ -63,9 +63,15 @@ def run(args: argparse.Namespace) -> int:
     bad = sum(r.mismatches for r in results)
     gaps = sum(r.gaps for r in results)
     unparsed = sum(len(log.bad) for log in logs.values())
+    boundary = sum(r.boundary_steps for r in results)
+    worst = max(results, key=lambda r: r.max_difference, default=None)
     out = {
         "bags": args.recordings, "policy": policy.name, "drones": len(logs), "missions": len(results), "steps": steps,
         "mismatches": bad, "gaps": gaps, "unparsed_messages": unparsed, "seconds": seconds,
+        "tolerance": {"rtol": replay.RTOL, "atol": replay.ATOL}, "boundary_steps": boundary,
+        "max_difference": worst.max_difference if worst else 0.0,
+        "max_relative_difference": max((r.max_relative_difference for r in results), default=0.0),
+        "max_difference_at": f"{worst.namespace} mission {worst.index} {worst.max_difference_at}" if worst else "",
         "per_mission": [r.summary() for r in results],
     }
     if args.json:
@@ -83,6 +89,9 @@ def run(args: argparse.Namespace) -> int:
                 print(f"    {e}")
         print(f"replayed {len(results)} missions of {len(logs)} drones, {steps} steps in {seconds:.2f} s "
               f"({steps / max(seconds, 1e-9):.0f} steps/s): {bad} mismatches, {gaps} steps missing from the recording")
+        print(f"largest difference of a recomputed float {out['max_difference']:.3g} "
+              f"(relative {out['max_relative_difference']:.3g}; {out['max_difference_at'] or '-'}), tolerance "
+              f"{replay.ATOL:g} + {replay.RTOL:g} * |x|; {boundary} decisions on a threshold within tolerance")
     if not results:
         print("no belief messages in the bag: nothing to replay")
         return 1
