@@ -10,7 +10,8 @@ BatteryState; MAVLink sends discharge as positive cA), Ah, fraction 0..1, deg C.
 
 Unknown markers (MAVLink common.xml):
 * BATTERY_STATUS: temperature INT16_MAX; voltages[i] UINT16_MAX (voltages_ext
-  0); current_battery -1; current_consumed -1; energy_consumed -1;
+  0); current_battery -1 (PX4 sends -100, its -1 A in cA; a negative current
+  counts only with charge_state CHARGING, see _current); current_consumed -1; energy_consumed -1;
   battery_remaining -1; time_remaining 0.
 * SYS_STATUS: voltage_battery UINT16_MAX; current_battery -1;
   battery_remaining -1.
@@ -109,10 +110,22 @@ def _remaining(value: Any) -> float:
     return _scaled(value, 0.01, (-1,), 0, 100)
 
 
-def _current(value: Any) -> float:
-    """current_battery (int16 cA, -1 unknown, discharge positive) as A, discharge negative."""
-    a = _scaled(value, 0.01, (-1,), -INT16_MAX - 1, INT16_MAX)
-    return -a if math.isfinite(a) else NAN
+#: current_battery values that mean "not measured": MAVLink's -1, and PX4's -100 (its -1 A, sent as A * 100).
+CURRENT_UNKNOWN = (-1, -100)
+
+
+def _current(value: Any, charging: bool = False) -> float:
+    """current_battery (int16 cA, discharge positive) as A in the BatteryState sign (discharge negative).
+
+    The rule (docs/guide/mavlink.md, "Current"): -1 and -100 are unknown (NaN). A negative value
+    (a charge current) counts only when the autopilot also says the battery charges (BATTERY_STATUS
+    charge_state CHARGING); otherwise it is unknown: an autopilot that gets the sign or the scale
+    wrong can make a discharge unknown, never a charge.
+    """
+    a = _scaled(value, 0.01, CURRENT_UNKNOWN, -INT16_MAX - 1, INT16_MAX)
+    if not math.isfinite(a) or (a < 0 and not charging):
+        return NAN
+    return -a
 
 
 def _cells(voltages: Any, voltages_ext: Any) -> tuple[float | None, tuple[float, ...]]:
@@ -184,11 +197,11 @@ def from_battery_status(msg: Any, capacity_ah: float = NAN) -> BatteryReading:
     voltage, percentage = _booting(NAN if total is None else total, total == 0.0, percentage)
     if not math.isfinite(voltage):
         cells = ()
-    current = _current(getattr(msg, "current_battery", None))
+    charge_state = enum_name("MAV_BATTERY_CHARGE_STATE", as_int(getattr(msg, "charge_state", None))) or "UNDEFINED"
+    current = _current(getattr(msg, "current_battery", None), charging=charge_state == "CHARGING")
     consumed = _scaled(getattr(msg, "current_consumed", None), 0.001, (-1,), 0, 2**31 - 1)
     capacity = float(capacity_ah) if _finite_positive(capacity_ah) else NAN
     charge = max(0.0, capacity - consumed) if math.isfinite(capacity) and math.isfinite(consumed) else NAN
-    charge_state = enum_name("MAV_BATTERY_CHARGE_STATE", as_int(getattr(msg, "charge_state", None))) or "UNDEFINED"
     battery_type = as_int(getattr(msg, "type", None))
     battery_id = as_int(getattr(msg, "id", None))
     return BatteryReading(

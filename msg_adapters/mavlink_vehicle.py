@@ -166,18 +166,35 @@ def relative_altitude(msg: Any) -> float:
     return mm / 1000.0 if mm is not None and -(2**31) <= mm < 2**31 else math.nan
 
 
+def home_amsl(msg: Any) -> float:
+    """The home's altitude above mean sea level in m: HOME_POSITION altitude, or GLOBAL_POSITION_INT
+    alt - relative_alt (both mm); NaN when garbled or not given. Meaningful only with a known position
+    (lat, lon not 0, 0: before its position fix an autopilot sends zeros)."""
+    if msg.get_type() == "HOME_POSITION":
+        mm = as_int(getattr(msg, "altitude", None))
+    else:
+        alt, rel = as_int(getattr(msg, "alt", None)), as_int(getattr(msg, "relative_alt", None))
+        mm = alt - rel if alt is not None and rel is not None else None
+    return mm / 1000.0 if mm is not None and -500_000 <= mm <= 20_000_000 else math.nan
+
+
 def boot_ms(msg: Any) -> float:
     """time_boot_ms of a message that has it, NaN otherwise."""
     ms = as_int(getattr(msg, "time_boot_ms", None))
     return float(ms) if ms is not None and ms >= 0 else math.nan
 
 
-def prearm_ready(msg: Any) -> bool | None:
-    """SYS_STATUS: whether the autopilot's pre-arm checks pass; None when it does not report them."""
+def prearm_ready(msg: Any, health_only: bool = False) -> bool | None:
+    """SYS_STATUS: whether the autopilot's pre-arm checks pass; None when it does not report them.
+
+    ArduPilot sets MAV_SYS_STATUS_PREARM_CHECK in `present` and tells the result in `health`.
+    PX4 (v1.15.2, measured) never sets it in `present`; its `health` bit means "can arm in the
+    current mode" (SYS_STATUS.hpp: health_report.can_arm_mode_flags): `health_only` reads it so.
+    """
     bit = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
     present, health = as_int(getattr(msg, "onboard_control_sensors_present", None)), \
         as_int(getattr(msg, "onboard_control_sensors_health", None))
-    if present is None or health is None or not present & bit:
+    if present is None or health is None or not (present & bit or health_only):
         return None
     return bool(health & bit)
 

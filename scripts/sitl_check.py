@@ -33,6 +33,7 @@ import argparse
 import math
 import os
 import socket
+import struct
 import sys
 import tempfile
 import threading
@@ -46,6 +47,7 @@ from mavlink_harness import Probe, bridge_args  # noqa: E402
 
 from drone_energy.domain import claim_domain  # noqa: E402
 from drone_energy.supervisor import Supervisor  # noqa: E402
+from msg_adapters import mavlink_vehicle as mv  # noqa: E402
 from msg_adapters.mavlink_wire import mavlink2, mavutil  # noqa: E402
 
 M = mavlink2
@@ -65,12 +67,12 @@ class Timeline:
 
 
 class Gcs:
-    """A ground-station link to SITL (sysid 255): mission upload, arming, and watching."""
+    """A ground-station link to SITL (sysid 255): mission upload, arming, and watching (ArduPilot or PX4)."""
 
     def __init__(self, url: str, timeline: Timeline) -> None:
         # retries: SITL opens this port only once the bridge is on 5760 (1 s apart)
         self.m = mavutil.mavlink_connection(url, source_system=255, source_component=190, retries=120)
-        self.m.wait_heartbeat(timeout=60)
+        self.m.wait_heartbeat(timeout=120)
         self.tl = timeline
         self.mode = ""
         self.armed: bool | None = None
@@ -86,9 +88,9 @@ class Gcs:
             return None
         kind = msg.get_type()
         self.last[kind] = msg
-        if kind == "HEARTBEAT" and msg.get_srcComponent() == 1 and msg.type == M.MAV_TYPE_QUADROTOR:
-            mode = mavutil.mode_mapping_acm.get(msg.custom_mode, str(msg.custom_mode))
-            armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        hb = mv.heartbeat(msg) if kind == "HEARTBEAT" and msg.get_srcComponent() == 1 else None
+        if hb is not None:
+            mode, armed = hb.mode or str(msg.custom_mode), hb.armed
             if mode != self.mode or armed != self.armed:
                 self.tl.add("autopilot", f"mode {mode}, {'armed' if armed else 'disarmed'}")
             self.mode, self.armed = mode, armed
@@ -127,13 +129,17 @@ class Gcs:
             return None
         return ack.result
 
-    def set_param(self, name: str, value: float) -> None:
+    def set_param(self, name: str, value: float, int32: bool = False) -> None:
+        """PARAM_SET; `int32`: PX4's INT32 parameters travel as the int's bytes in the float (field notes)."""
+        kind = M.MAV_PARAM_TYPE_INT32 if int32 else M.MAV_PARAM_TYPE_REAL32
+        if int32:
+            value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
         self.send(self.m.mav.param_set_encode(target_system=1, target_component=1, param_id=name.encode(),
-                                              param_value=value, param_type=M.MAV_PARAM_TYPE_REAL32))
+                                              param_value=value, param_type=kind))
         self.wait(lambda m: m is not None and m.get_type() == "PARAM_VALUE" and m.param_id == name, 10, name)
 
     def upload(self, items: list[tuple[int, float, float, float]]) -> None:
-        """Items (command, lat, lon, alt); item 0 is home (ArduPilot overwrites it)."""
+        """Items (command, lat, lon, alt; *_INT frames, which PX4 requires); ArduPilot overwrites item 0 with home."""
         self.send(self.m.mav.mission_count_encode(target_system=1, target_component=1, count=len(items),
                                                   mission_type=M.MAV_MISSION_TYPE_MISSION))
         while True:
@@ -209,6 +215,44 @@ def fly(gcs: Gcs, tl: Timeline, items: int) -> None:
     gcs.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ACM["AUTO"])
 
 
+def session(prefix: str) -> tuple[Path, Timeline, Supervisor, object]:
+    """A ROS domain of our own, a scratch directory (kept: the autopilot's and the bridge's logs, for a look
+    after), a timeline and a supervisor for the children; close the returned reservation at the end."""
+    domain, reservation = claim_domain()
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    work = Path(tempfile.mkdtemp(prefix=prefix))
+    return work, Timeline(), Supervisor(work / "logs"), reservation
+
+
+def watcher(probe: Probe, tl: Timeline):
+    """A function that notes every new recharge_state and diagnostics message of the bridge on the timeline."""
+    seen_states: list[str] = []
+    last_message = [""]
+
+    def watch() -> None:
+        d = probe.diag()
+        if probe.states and (not seen_states or probe.states[-1] != seen_states[-1]):
+            seen_states.append(probe.states[-1])
+            tl.add("bridge", f"recharge_state {probe.states[-1]}")
+        if d.get("_message") and d["_message"] != last_message[0]:
+            last_message[0] = d["_message"]
+            tl.add("bridge", f"diagnostics: {d['_message']}")
+
+    return watch
+
+
+def print_cycle_log(log_path: Path, extra: tuple[str, ...] = ()) -> None:
+    """The bridge log's cycle events (and lines with any of `extra`)."""
+    print("\n--- bridge log (cycle events) ---")
+    keys = ("cycle", "accepted", "CHARGED", "landed", "ready", "climbed", "mission item", "yielded", "refused",
+            "failsafe", "set mode", "effect seen", "FAILED", "again in", "overridden") + extra
+    for line in log_path.read_text(errors="replace").splitlines():
+        if any(k in line for k in keys):
+            print(line.split("]: ", 1)[-1] if "]: " in line else line)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--failsafe", action="store_true", help="check the autopilot's battery failsafe instead")
@@ -221,19 +265,13 @@ def main() -> int:
     if binary is None:
         print("sitl_check: skipped: ARDUPILOT_SITL does not name an arducopter binary")
         return 0
-    domain, reservation = claim_domain()
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    work = tempfile.mkdtemp(prefix="sitl_check_")  # kept: SITL's logs and the bridge's log, for a look after
-    tl = Timeline()
-    sup = Supervisor(Path(work) / "logs")
+    work, tl, sup, reservation = session("sitl_check_")
     probe = None
     try:
         n = free_instance()
         base = 5760 + 10 * n
         sup.start("arducopter", [str(binary), "-w", "--model", "quad", "--speedup", str(args.speedup), f"-I{n}",
-                                 "--defaults", defaults_for(binary)], cwd=work)
+                                 "--defaults", defaults_for(binary)], cwd=str(work))
         tl.add("check", f"SITL instance {n}: bridge on tcp:{base}, ground station on tcp:{base + 2}")
         probe = Probe("/drone_sitl")  # the bridge retries until SITL listens on 5760 (no probing: SITL's first client)
         params = dict(heartbeat_period=1.0, link_timeout=5.0, telemetry_rate=2.0, telemetry_timeout=6.0,
@@ -243,28 +281,11 @@ def main() -> int:
         gcs = Gcs(f"tcp:127.0.0.1:{base + 2}", tl)
         for name, rate in (("MISSION_CURRENT", 1.0), ("GLOBAL_POSITION_INT", 2.0), ("BATTERY_STATUS", 1.0)):
             gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(M, f"MAVLINK_MSG_ID_{name}"), 1e6 / rate)
-        seen_states: list[str] = []
-        last_message = [""]
-
-        def watch() -> None:
-            d = probe.diag()
-            if probe.states and (not seen_states or probe.states[-1] != seen_states[-1]):
-                seen_states.append(probe.states[-1])
-                tl.add("bridge", f"recharge_state {probe.states[-1]}")
-            if d.get("_message") and d["_message"] != last_message[0]:
-                last_message[0] = d["_message"]
-                tl.add("bridge", f"diagnostics: {d['_message']}")
-
+        watch = watcher(probe, tl)
         deadline = time.monotonic() + args.timeout
         check = check_failsafe if args.failsafe else check_pilot if args.pilot else check_cycle
         ok = check(gcs, probe, tl, watch, args, deadline)
-        log = bridge.log_path.read_text(errors="replace")
-        print("\n--- bridge log (cycle events) ---")
-        for line in log.splitlines():
-            if any(k in line for k in ("cycle", "accepted", "CHARGED", "landed", "ready", "climbed", "mission item", "yielded",
-                                       "refused", "failsafe", "set mode", "effect seen", "FAILED", "again in",
-                                       "overridden")):
-                print(line.split("]: ", 1)[-1] if "]: " in line else line)
+        print_cycle_log(bridge.log_path)
         print(f"\nsitl_check: {'OK' if ok else 'FAILED'} (logs: {sup.log_dir})")
         return 0 if ok else 1
     finally:
@@ -342,10 +363,16 @@ def check_pilot(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: flo
     gcs.wait(lambda m: gcs.seq >= 2, 240, "mission item 2")
     tl.add("check", f"recharge_cmd 40 at mission item {gcs.seq}")
     probe.command_until(40.0, lambda: "RETURNING" in probe.states, timeout=20, every=1.0)
+    return pilot_override(gcs, probe, tl, watch, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ACM["LOITER"]))
+
+
+def pilot_override(gcs: Gcs, probe: Probe, tl: Timeline, watch, loiter: tuple[float, ...]) -> bool:
+    """Once the autopilot flies the bridge's RTL, the ground station switches to LOITER (DO_SET_MODE `loiter`):
+    the bridge must stop its cycle, send nothing more and refuse new requests."""
     gcs.wait(lambda m: gcs.mode == "RTL", 30, "RTL")
     gcs.idle(3.0)
     tl.add("check", "the ground station switches to LOITER during the bridge's return")
-    result = gcs.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ACM["LOITER"])
+    result = gcs.command(M.MAV_CMD_DO_SET_MODE, *loiter)
     tl.add("check", f"DO_SET_MODE LOITER -> {result}")
     gcs.wait(lambda m: (watch() or True) and probe.diag().get("cycles_overridden") == "1", 30,
              "the bridge to see the override")

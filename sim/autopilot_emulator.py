@@ -1,7 +1,9 @@
 """A MAVLink 2 autopilot emulator for testing the bridge (not a flight simulator).
 
 It speaks real MAVLink 2 (pymavlink, ardupilotmega dialect) over UDP and TCP
-and behaves like an ArduCopter seen from a companion computer:
+and behaves like an ArduCopter seen from a companion computer (with
+`autopilot="px4"`, `EmulatorConfig.px4()` or `--autopilot px4`: like PX4 v1.15.2
+as measured in SITL, sim/emulated_px4.py):
 
 * HEARTBEAT (1 Hz) with the armed flag, the ArduCopter custom mode and
   system_status (CRITICAL while a battery failsafe is latched);
@@ -13,7 +15,7 @@ and behaves like an ArduCopter seen from a companion computer:
   msg_adapters.battery.OcvCurve; the first `boot_unknown`
   battery messages are those of a booting autopilot (0 V, -1 %);
 * GLOBAL_POSITION_INT (with time_boot_ms), HOME_POSITION, MISSION_CURRENT
-  once asked, STATUSTEXT;
+  once asked, STATUSTEXT; a mission upload (MISSION_COUNT, MISSION_ITEM_INT);
 * COMMAND_LONG with COMMAND_ACK: NAV_RETURN_TO_LAUNCH, NAV_LAND,
   NAV_TAKEOFF, DO_SET_MODE, COMPONENT_ARM_DISARM, DO_SET_MISSION_CURRENT,
   SET_MESSAGE_INTERVAL, BATTERY_RESET (param1 mask, param2 percent);
@@ -56,7 +58,10 @@ from drone_energy.config import load_params
 from drone_energy.model import FULL, ModelParams
 from msg_adapters.mavlink_vehicle import command_name, reply_name
 from msg_adapters.mavlink_wire import load_signing_key, mavlink2, setup_signing, signing_counts
-from sim.emulated_copter import MODE, Copter
+from sim.emulated_copter import Copter
+from sim.emulated_px4 import Px4
+
+VEHICLES = {"ardupilot": Copter, "px4": Px4}
 
 
 @dataclass
@@ -65,6 +70,7 @@ class EmulatorConfig:
     tcp_port: int | None = None  # listen for one TCP client at a time
     udp_port: int | None = None  # listen on UDP; reply to the last sender
     udp_out: tuple[str, int] | None = None  # send UDP to this address (as PX4 does to 14540)
+    autopilot: str = "ardupilot"  # ardupilot (ArduCopter 4.6, sim/emulated_copter.py) | px4 (v1.15, sim/emulated_px4.py)
     system_id: int = 1
     component_id: int = 1
     seed: int = 0
@@ -83,6 +89,7 @@ class EmulatorConfig:
     takeoff_duration: float = 2.0  # s from the takeoff to cruising
     pad_rate: float = 0.0  # % per s gained while landed and disarmed (a charging pad); 0: none
     home: tuple[float, float] = (-35.363262, 149.165237)  # deg (ArduPilot SITL's default home)
+    home_alt: float = 584.0  # m above mean sea level (ArduPilot SITL's default home)
     away_m: float = 120.0  # m east of home while flying the mission
     mission_items: int = 0  # items after home (seq 1..n); 0: no mission
     item_duration: float = 2.0  # s per mission item in AUTO
@@ -94,6 +101,18 @@ class EmulatorConfig:
     monitor: str = "smart"  # smart (the gauge follows the pack) | analog (BATT_MONITOR 3/4: mAh since boot)
     deny: dict[int, int] = field(default_factory=dict)  # command -> MAV_RESULT, for good
     signing_key: bytes | None = None
+    preflight_disarm: float = 10.0  # PX4: s armed on the ground before it disarms by itself (COM_DISARM_PRFLT)
+
+    @classmethod
+    def px4(cls, **kw: Any) -> EmulatorConfig:
+        """The PX4 personality (PX4_DEFAULTS) with `kw` on top."""
+        return cls(**{**PX4_DEFAULTS, **kw})
+
+
+#: PX4 SIH's home (SIH_LOC_LAT0 / LON0 / H0) and the failsafe actions of COM_LOW_BAT_ACT 3 (return at
+#: critical; low only warns).
+PX4_DEFAULTS: dict[str, Any] = dict(autopilot="px4", home=(47.397742, 8.545594), home_alt=32.34, low_action="",
+                                    crt_action="RTL")
 
 
 class _Transport:
@@ -113,11 +132,14 @@ class _Transport:
 
 class Emulator:
     def __init__(self, config: EmulatorConfig) -> None:
+        if config.autopilot not in VEHICLES:
+            raise ValueError(f"autopilot must be one of {tuple(VEHICLES)}, got {config.autopilot!r}")
+        vehicle = VEHICLES[config.autopilot]
         if config.monitor not in ("smart", "analog"):
             raise ValueError(f"monitor must be smart or analog, got {config.monitor!r}")
         for action in (config.low_action, config.crt_action):
-            if action and action not in MODE:
-                raise ValueError(f"unknown failsafe action {action!r} (an ArduCopter mode name)")
+            if action and action not in vehicle.MODES:
+                raise ValueError(f"unknown failsafe action {action!r} (a {config.autopilot} mode name)")
         self.cfg = config
         self.faults = np.random.default_rng([config.seed, 2])
         self.lock = threading.RLock()
@@ -126,7 +148,7 @@ class Emulator:
         self.events: list[tuple[float, str]] = []
         self.t0 = time.monotonic()
         encoder = mavlink2.MAVLink(None, srcSystem=config.system_id, srcComponent=config.component_id)  # builds, never sends
-        self.vehicle = Copter(config, encoder, self._send, self._event)
+        self.vehicle = vehicle(config, encoder, self._send, self._event)
         # fault injection
         self.drop_until = -math.inf
         self.nacks: dict[int, list[int]] = {}  # command -> results to answer next (one each)
@@ -268,7 +290,7 @@ class Emulator:
     def pilot_mode(self, name: str) -> None:
         """The pilot's RC mode switch: a mode change that no MAVLink command made."""
         with self.lock:
-            self.vehicle.set_mode(MODE[name], time.monotonic())
+            self.vehicle.set_mode(name, time.monotonic())
 
     def reboot(self, level: float | None = None) -> None:
         """A new boot of the autopilot (as SITL's, the TCP client is dropped); `level`: a swapped pack's %."""
@@ -444,11 +466,15 @@ class Emulator:
         elif kind == "SET_MODE":
             if msg.target_system in (0, self.cfg.system_id):
                 self.counters["set_mode"] += 1
-                self.vehicle.set_mode(int(msg.custom_mode), time.monotonic())
+                mode = self.vehicle.mode_of(int(msg.custom_mode))
+                if mode:
+                    self.vehicle.set_mode(mode, time.monotonic())
         elif kind == "MISSION_SET_CURRENT":
             if msg.target_system in (0, self.cfg.system_id):
-                self.vehicle.execute(mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT, [float(msg.seq)] + [0.0] * 6,
-                                     time.monotonic())
+                self.vehicle.set_mission_current(int(msg.seq), time.monotonic())
+        elif kind in ("MISSION_COUNT", "MISSION_ITEM_INT"):
+            if msg.target_system in (0, self.cfg.system_id):
+                self.vehicle.on_mission_upload(msg)
         elif kind == "PARAM_REQUEST_READ":
             if msg.target_system in (0, self.cfg.system_id):
                 self._send(self.vehicle.param(msg.param_id))
@@ -503,6 +529,8 @@ def _fault(text: str) -> dict[str, str]:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="autopilot_emulator", description=__doc__.split("\n\n")[0])
     ap.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    ap.add_argument("--autopilot", choices=tuple(VEHICLES), default="ardupilot",
+                    help="ardupilot (ArduCopter 4.6) or px4 (PX4 v1.15 as measured in SITL; PX4 SIH home)")
     ap.add_argument("--tcp", type=int, help="TCP port to serve (one client at a time), e.g. 5760")
     ap.add_argument("--udp", type=int, help="UDP port to listen on; replies go to the last sender")
     ap.add_argument("--udp-out", help="HOST:PORT to send UDP to (PX4-style, e.g. 127.0.0.1:14540)")
@@ -560,7 +588,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a ConfigError
         print(f"autopilot_emulator: error: {exc}", file=sys.stderr)
         return 2
-    cfg = EmulatorConfig(
+    make = EmulatorConfig.px4 if args.autopilot == "px4" else EmulatorConfig
+    cfg = make(
         host=args.host, tcp_port=args.tcp, udp_port=args.udp, udp_out=udp_out, seed=args.seed, params=params,
         initial_level=args.initial_level, step_period=args.step_period, start_flying=not args.on_ground,
         stream_rate=args.stream_rate, boot_unknown=args.boot_unknown, rtl_duration=args.rtl_duration,

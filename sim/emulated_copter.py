@@ -58,7 +58,19 @@ R = mavlink2  # enums and MAV_RESULT values
 
 
 class Copter:
-    """State and behaviour; `send(msg)` goes to every open link. Callers hold the emulator's lock."""
+    """State and behaviour; `send(msg)` goes to every open link. Callers hold the emulator's lock.
+
+    Modes are names; the class attributes say how this autopilot numbers them and which name plays
+    which part (sim/emulated_px4.py overrides them for PX4).
+    """
+
+    MODES: dict[str, int] = MODE  # name -> HEARTBEAT custom_mode
+    AUTOPILOT = R.MAV_AUTOPILOT_ARDUPILOTMEGA
+    MISSION_MODE = "AUTO"  # flies the mission
+    BOOT_MODE = "STABILIZE"  # after boot, on the ground
+    RETURN_MODES = ("RTL", "SMART_RTL")
+    HOLD_EXEMPT = ("AUTO", "GUIDED")  # modes that do not stop a return where it is
+    MISSION_FRAMES: tuple[int, ...] | None = None  # the frames MISSION_ITEM_INT may use; None: any
 
     def __init__(self, cfg: Any, mav: Any, send: Callable[[Any], None], event: Callable[[str], None]) -> None:
         self.cfg, self.mav, self.send, self.event = cfg, mav, send, event
@@ -72,12 +84,15 @@ class Copter:
         self.level = float(level)  # the pack's true level, %
         self.consumed_mah = (FULL - self.level) / FULL * cfg.capacity_mah  # what an analog monitor counts
         self.armed = self.airborne = cfg.start_flying
-        self.mode = MODE["AUTO"] if cfg.start_flying else MODE["STABILIZE"]
+        self.mode = self.MISSION_MODE if cfg.start_flying else self.BOOT_MODE
         self.phase = "flying" if cfg.start_flying else "landed"  # flying|returning|landing|landed|taking_off
         self.phase_end = math.inf
         self.home = (float(cfg.home[0]), float(cfg.home[1]))
         self.position = self._away() if cfg.start_flying else self.home
+        self.mission_items = cfg.mission_items  # items after home; a MISSION_COUNT upload replaces them
         self.mission_seq = 1 if cfg.start_flying and cfg.mission_items else 0
+        self.upload: list[Any] | None = None  # the items of an upload under way
+        self._upload_count = 0
         self.item_end = time.monotonic() + cfg.item_duration
         self.failsafe = ""
         self.takeoff_alt = 10.0  # m
@@ -100,7 +115,11 @@ class Copter:
 
     @property
     def mode_name(self) -> str:
-        return MODE_NAMES.get(self.mode, str(self.mode))
+        return self.mode
+
+    def mode_of(self, custom_mode: int) -> str:
+        """The name of a HEARTBEAT / SET_MODE custom_mode ("" if unknown)."""
+        return next((name for name, num in self.MODES.items() if num == custom_mode), "")
 
     @property
     def gauge(self) -> float:
@@ -129,19 +148,19 @@ class Copter:
 
     def execute(self, cmd: int, p: list[float], now: float) -> int:
         if cmd == R.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self.set_mode(MODE["RTL"], now)
+            self.set_mode("RTL", now)
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_NAV_LAND:
-            self.set_mode(MODE["LAND"], now)
+            self.set_mode("LAND", now)
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_DO_SET_MODE:
             if not math.isfinite(p[1]) or int(p[1]) not in MODE_NAMES:
                 return R.MAV_RESULT_FAILED  # as ArduPilot for an unknown mode
-            return R.MAV_RESULT_ACCEPTED if self.set_mode(int(p[1]), now) else R.MAV_RESULT_FAILED
+            return R.MAV_RESULT_ACCEPTED if self.set_mode(MODE_NAMES[int(p[1])], now) else R.MAV_RESULT_FAILED
         if cmd == R.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm_disarm(p, now)
         if cmd == R.MAV_CMD_NAV_TAKEOFF:
-            if not self.armed or self.airborne or self.mode != MODE["GUIDED"]:
+            if not self.armed or self.airborne or self.mode != "GUIDED":
                 return R.MAV_RESULT_FAILED
             self.airborne = True
             self.takeoff_alt = float(p[6]) if math.isfinite(p[6]) and p[6] > 0 else 10.0
@@ -150,13 +169,7 @@ class Copter:
             self.event("taking off")
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_DO_SET_MISSION_CURRENT:
-            seq = int(p[0]) if math.isfinite(p[0]) else -1
-            if not 1 <= seq <= self.cfg.mission_items:
-                return R.MAV_RESULT_DENIED
-            self.mission_seq = seq
-            self.item_end = now + self.cfg.item_duration
-            self.mission_sets.append((now, seq))
-            return R.MAV_RESULT_ACCEPTED
+            return self.set_mission_current(int(p[0]) if math.isfinite(p[0]) else -1, now)
         if cmd == R.MAV_CMD_BATTERY_RESET:
             if not math.isfinite(p[1]) or not 0 <= p[1] <= 100:
                 return R.MAV_RESULT_DENIED
@@ -179,6 +192,39 @@ class Copter:
             return R.MAV_RESULT_ACCEPTED
         return R.MAV_RESULT_UNSUPPORTED
 
+    def set_mission_current(self, seq: int, now: float) -> int:
+        """DO_SET_MISSION_CURRENT, or the MISSION_SET_CURRENT message (whose result no ACK carries)."""
+        if not 1 <= seq <= self.mission_items:
+            return R.MAV_RESULT_DENIED
+        self.mission_seq = seq
+        self.item_end = now + self.cfg.item_duration
+        self.mission_sets.append((now, seq))
+        return R.MAV_RESULT_ACCEPTED
+
+    def on_mission_upload(self, msg: Any) -> None:
+        """The mission protocol's upload side: MISSION_COUNT, then MISSION_ITEM_INT answering each request."""
+        kind, to = msg.get_type(), dict(target_system=msg.get_srcSystem(), target_component=msg.get_srcComponent())
+        if kind == "MISSION_COUNT":
+            self.upload = []
+        elif self.upload is None or int(msg.seq) != len(self.upload):
+            return  # not asked for: ignored, as the autopilots do
+        elif self.MISSION_FRAMES is not None and int(msg.frame) not in self.MISSION_FRAMES:
+            self.text(R.MAV_SEVERITY_WARNING, "IGN MISSION_ITEM: Invalid item")
+            self.upload = None
+            self.send(self.mav.mission_ack_encode(**to, type=R.MAV_MISSION_UNSUPPORTED, mission_type=0))
+            return
+        else:
+            self.upload.append(msg)
+        total = int(msg.count) if kind == "MISSION_COUNT" else self._upload_count
+        self._upload_count = total
+        if len(self.upload) < total:
+            self.send(self.mav.mission_request_int_encode(**to, seq=len(self.upload), mission_type=0))
+            return
+        self.mission_items, self.upload = max(0, total - 1), None  # item 0 is home
+        self.mission_seq = min(self.mission_seq, self.mission_items)
+        self.event(f"mission uploaded: {self.mission_items} items")
+        self.send(self.mav.mission_ack_encode(**to, type=R.MAV_MISSION_ACCEPTED, mission_type=0))
+
     def _arm_disarm(self, p: list[float], now: float) -> int:
         if p[0] == 1.0:
             if self.armed:
@@ -194,21 +240,20 @@ class Copter:
         self.disarm("disarmed by command")
         return R.MAV_RESULT_ACCEPTED
 
-    def set_mode(self, mode: int, now: float) -> bool:
-        """Enter a mode; False (and the mode unchanged) when ArduCopter would refuse it."""
-        name = MODE_NAMES.get(mode, str(mode))
+    def set_mode(self, name: str, now: float) -> bool:
+        """Enter a mode (by name); False (and the mode unchanged) when ArduCopter would refuse it."""
         if name == "AUTO" and self.armed and self.phase == "taking_off" and self.altitude(now) < 1.0:
             self.text(R.MAV_SEVERITY_WARNING, "Auto: Missing Takeoff Cmd")  # as ArduCopter, still on the ground
             self.text(R.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: init failed")
             return False
-        self.mode = mode
-        if name in ("RTL", "SMART_RTL") and self.airborne:
+        self.mode = name
+        if name in self.RETURN_MODES and self.airborne:
             self.phase, self.phase_end = "returning", now + self.cfg.rtl_duration
         elif name == "LAND" and self.airborne:
             self.phase, self.phase_end = "landing", now + self.cfg.land_duration
-        elif self.airborne and self.phase in ("returning", "landing") and name not in ("AUTO", "GUIDED"):
+        elif self.airborne and self.phase in ("returning", "landing") and name not in self.HOLD_EXEMPT:
             self.phase, self.phase_end = "flying", math.inf  # a pilot's mode (LOITER, ALT_HOLD...): holds there
-        elif name == "AUTO" and self.airborne and self.cfg.mission_items:
+        elif name == self.MISSION_MODE and self.airborne and self.mission_items:
             self.phase, self.phase_end = "flying", math.inf
             self.position = self._away()
             if self.mission_seq == 0:  # a reset mission starts over
@@ -230,7 +275,7 @@ class Copter:
         if level is not None:
             self.level = float(np.clip(level, 0.0, FULL))
         self.disarm("rebooted")
-        self.mode = MODE["STABILIZE"]
+        self.mode = self.BOOT_MODE
         self.boot_t0 = time.monotonic()
         self.boots += 1
         self.consumed_mah = 0.0 if self.cfg.monitor == "analog" else self.consumed_mah
@@ -261,9 +306,9 @@ class Copter:
                 self.disarm("landed and disarmed")
             elif self.phase == "taking_off":
                 self.phase, self.phase_end = "flying", math.inf
-        if self.mode_name == "AUTO" and self.phase == "flying" and self.airborne and now >= self.item_end:
+        if self.mode == self.MISSION_MODE and self.phase == "flying" and self.airborne and now >= self.item_end:
             self.item_end = now + self.cfg.item_duration
-            if self.mission_seq < self.cfg.mission_items:
+            if self.mission_seq < self.mission_items:
                 self.mission_seq += 1
                 self.text(R.MAV_SEVERITY_INFO, f"Mission: {self.mission_seq} WP")
 
@@ -283,7 +328,7 @@ class Copter:
                                            f"{c.capacity_mah - remaining:.0f} mAh")
         if act and self.airborne and self.armed and action:
             self.text(R.MAV_SEVERITY_WARNING, f"Battery failsafe: {action}")
-            self.set_mode(MODE[action], time.monotonic())
+            self.set_mode(action, time.monotonic())
 
     # ------------------------------------------------------------------ telemetry
 
@@ -300,8 +345,13 @@ class Copter:
     def heartbeat(self) -> Any:
         base = R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (R.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         status = R.MAV_STATE_CRITICAL if self.failsafe else (R.MAV_STATE_ACTIVE if self.armed else R.MAV_STATE_STANDBY)
-        return self.mav.heartbeat_encode(type=R.MAV_TYPE_QUADROTOR, autopilot=R.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                         base_mode=base, custom_mode=self.mode, system_status=status, mavlink_version=3)
+        return self.mav.heartbeat_encode(type=R.MAV_TYPE_QUADROTOR, autopilot=self.AUTOPILOT,
+                                         base_mode=base | self.mode_flags(), custom_mode=self.MODES.get(self.mode, 0),
+                                         system_status=status, mavlink_version=3)
+
+    def mode_flags(self) -> int:
+        """HEARTBEAT base_mode flags of the mode (ArduPilot: none beyond CUSTOM_MODE_ENABLED)."""
+        return 0
 
     def stream(self, msg_id: int, now: float) -> Any:
         m = self.mav
@@ -310,14 +360,16 @@ class Copter:
             lat, lon = self.position
             alt_mm = round(self.altitude(now) * 1000)
             return m.global_position_int_encode(time_boot_ms=boot_ms, lat=round(lat * 1e7), lon=round(lon * 1e7),
-                                                alt=584_000 + alt_mm, relative_alt=alt_mm, vx=0, vy=0, vz=0, hdg=0)
+                                                alt=round(self.cfg.home_alt * 1000) + alt_mm, relative_alt=alt_mm,
+                                                vx=0, vy=0, vz=0, hdg=0)
         if msg_id == R.MAVLINK_MSG_ID_HOME_POSITION:
             lat, lon = self.home
-            return m.home_position_encode(latitude=round(lat * 1e7), longitude=round(lon * 1e7), altitude=584_000,
+            return m.home_position_encode(latitude=round(lat * 1e7), longitude=round(lon * 1e7),
+                                          altitude=round(self.cfg.home_alt * 1000),
                                           x=0, y=0, z=0, q=[1, 0, 0, 0], approach_x=0, approach_y=0, approach_z=0,
                                           time_usec=boot_ms * 1000)
         if msg_id == R.MAVLINK_MSG_ID_MISSION_CURRENT:
-            return m.mission_current_encode(seq=self.mission_seq, total=self.cfg.mission_items + 1 if self.cfg.mission_items
+            return m.mission_current_encode(seq=self.mission_seq, total=self.mission_items + 1 if self.mission_items
                                             else 0, mission_state=0, mission_mode=0)
         booting = self.battery_messages < self.cfg.boot_unknown
         self.battery_messages += 1

@@ -71,6 +71,14 @@ def emulators_fixture(request):
         emu.stop()
 
 
+def start_bridge(procs, probe, wait_until, connection: str, **params):
+    """The bridge process on `connection`, once its telemetry flows and it listens to recharge_cmd."""
+    proc = procs.start(bridge_args(probe.ns, connection, **params))
+    wait_until(lambda: any(m.present for m in probe.battery), timeout=20, what="telemetry")
+    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
+    return proc
+
+
 def free_port(kind: int = socket.SOCK_STREAM) -> int:
     """A loopback port that is free now (TCP or UDP)."""
     with socket.socket(socket.AF_INET, kind) as s:

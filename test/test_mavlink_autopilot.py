@@ -8,7 +8,14 @@ from __future__ import annotations
 
 import math
 
-from mavlink_harness import SHORT, bridge_args, emulators_fixture, free_port, probe_fixture  # noqa: F401 (fixtures)
+from mavlink_harness import (  # noqa: F401 (fixtures)
+    SHORT,
+    bridge_args,
+    emulators_fixture,
+    free_port,
+    probe_fixture,
+    start_bridge,
+)
 from std_srvs.srv import SetBool, Trigger
 
 from msg_adapters.mavlink_wire import mavlink2
@@ -17,11 +24,7 @@ EMULATOR_DEFAULTS = {**SHORT, "step_period": 100.0}
 RTL, RESET, ARM = mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink2.MAV_CMD_BATTERY_RESET, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
 
 
-def start(procs, probe, wait_until, connection: str, **params):
-    proc = procs.start(bridge_args(probe.ns, connection, **params))
-    wait_until(lambda: any(m.present for m in probe.battery), timeout=20, what="telemetry")
-    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    return proc
+start = start_bridge
 
 
 def test_finding1_the_autopilots_critical_failsafe_wins(procs, probe, emulators, wait_until):

@@ -79,7 +79,8 @@ class CycleConfig:
     charge_tolerance: float = 2.0  # % points below the target that count as charged
     resume: str = "none"  # none | takeoff
     resume_mode: str = "GUIDED"  # mode set before arming
-    takeoff_altitude: float = 10.0  # m
+    takeoff_altitude: float = 10.0  # m above home
+    takeoff_amsl: bool = False  # NAV_TAKEOFF's altitude is above mean sea level (PX4): home AMSL + takeoff_altitude
     after_takeoff_mode: str = ""  # e.g. AUTO to go on with the mission; empty: stay
     mission_mode: str = "AUTO"  # the mode that flies the mission (PX4: MISSION)
     resume_mission: bool = True  # set the interrupted mission item before after_takeoff_mode = mission_mode
@@ -145,6 +146,7 @@ class _InFlight:
     args: tuple
     attempt: int
     resend_at: float
+    last_reply: str = ""  # TEMPORARILY_REJECTED: said in the failure when the attempts run out
 
 
 @dataclass
@@ -186,6 +188,8 @@ class RechargeCycle:
         self.position: v.Position | None = None
         self.altitude = math.nan  # m above home (GLOBAL_POSITION_INT relative_alt)
         self.home: v.Position | None = None
+        self.home_amsl = math.nan  # m above mean sea level: HOME_POSITION, else GLOBAL_POSITION_INT alt - relative_alt
+        self._home_amsl_told = False  # HOME_POSITION gave it (the position's difference then only fills in)
         self.mission_seq: int | None = None  # MISSION_CURRENT
         self.resume_seq: int | None = None  # the mission item when the cycle began
         self.ready: bool | None = None  # SYS_STATUS pre-arm check; None: not reported
@@ -261,13 +265,17 @@ class RechargeCycle:
         if charge_state is not None:
             self.failsafe.on_charge_state(charge_state)
 
-    def on_position(self, where: v.Position, altitude: float = math.nan) -> None:
+    def on_position(self, where: v.Position, altitude: float = math.nan, home_amsl: float = math.nan) -> None:
         self.position = where
         if math.isfinite(altitude):
             self.altitude = altitude
+        if math.isfinite(home_amsl) and not self._home_amsl_told:
+            self.home_amsl = home_amsl
 
-    def on_home(self, home: v.Position) -> None:
+    def on_home(self, home: v.Position, amsl: float = math.nan) -> None:
         self.home = home
+        if math.isfinite(amsl):
+            self.home_amsl, self._home_amsl_told = amsl, True
 
     def on_mission_current(self, seq: int) -> None:
         self.mission_seq = seq
@@ -313,7 +321,7 @@ class RechargeCycle:
             self._in_flight, self._next_send_at = None, now + delay
             self._event(now, "warn", f"{kind} {reply} (round {rnd}): again in {delay:.1f} s")
         elif reply == v.TEMPORARILY_REJECTED:
-            f.resend_at = now + self.config.retry_delay
+            f.resend_at, f.last_reply = now + self.config.retry_delay, reply
             self._event(now, "warn", f"{kind} temporarily rejected (attempt {f.attempt})")
         elif reply in v.FINAL_FAILURES:
             self._fail(now, f"{kind} {reply}")
@@ -381,7 +389,7 @@ class RechargeCycle:
             self._advance(now)
             return self.tick(now)
         if f.attempt >= self.config.max_attempts:
-            self._fail(now, f"{f.kind}: no ACK after {f.attempt} attempts")
+            self._fail(now, f"{f.kind}: {f.last_reply or 'no ACK'} after {f.attempt} attempts")
             return None
         f.attempt += 1
         f.resend_at = now + self.config.ack_timeout
@@ -416,7 +424,7 @@ class RechargeCycle:
             steps.append(_Step(RESUMING, "ready to arm", done=self._ready, timeout=c.ready_timeout))
             steps.append(self._mode_step(RESUMING, c.resume_mode))
             steps.append(_Step(RESUMING, "arm", lambda: (v.ARM, ()), done=self._armed, rounds=c.arm_attempts))
-            steps.append(_Step(RESUMING, "takeoff", lambda: (v.TAKEOFF, (c.takeoff_altitude,))))
+            steps.append(_Step(RESUMING, "takeoff", lambda: (v.TAKEOFF, (self._takeoff_param(),))))
             if c.after_takeoff_mode:
                 # ArduCopter refuses AUTO while still on the ground ("Auto: Missing Takeoff Cmd"): climb first.
                 steps.append(_Step(RESUMING, "climbed", done=lambda: self.altitude >= 0.8 * c.takeoff_altitude,
@@ -427,6 +435,17 @@ class RechargeCycle:
                                        skip=lambda: self.resume_seq is None))
                 steps.append(self._mode_step(RESUMING, c.after_takeoff_mode))
         return steps
+
+    def _takeoff_param(self) -> float:
+        """NAV_TAKEOFF's altitude as the autopilot reads it: above home (ArduPilot) or above mean sea level (PX4)."""
+        c = self.config
+        if not c.takeoff_amsl:
+            return c.takeoff_altitude
+        if not math.isfinite(self.home_amsl):
+            # PX4 would take a relative value as AMSL, below the ground ("Already higher than takeoff altitude")
+            raise ValueError("home altitude above mean sea level unknown (no HOME_POSITION or GLOBAL_POSITION_INT "
+                             "with a fix): the autopilot reads the takeoff altitude as AMSL")
+        return round(self.home_amsl + c.takeoff_altitude, 2)
 
     def _mode_step(self, phase: str, name: str) -> _Step:
         return _Step(phase, f"set mode {name}", lambda: (v.SET_MODE, (name,)),

@@ -3,7 +3,8 @@
 All requests share one command (MAV_CMD_SET_MESSAGE_INTERVAL), so their ACKs
 cannot be told apart: they go out one after the other. Each is sent at most
 `max_attempts` times (`ack_timeout` apart); a final refusal is reported and
-the next one goes on.
+the next one goes on. A refusal the autopilot is known to give (`expected`: PX4 refuses
+MISSION_CURRENT, which it streams at 1 Hz by itself) goes to `note` with the reason, not `report`.
 """
 
 from __future__ import annotations
@@ -21,10 +22,13 @@ from drone_energy.autopilot.vehicle import (
 
 
 class StreamRequests:
-    def __init__(self, ack_timeout: float, max_attempts: int, report: Callable[[str], None] | None = None) -> None:
+    def __init__(self, ack_timeout: float, max_attempts: int, report: Callable[[str], None] | None = None,
+                 expected: dict[str, str] | None = None, note: Callable[[str], None] | None = None) -> None:
         self.ack_timeout = ack_timeout
         self.max_attempts = max_attempts
         self.report = report or (lambda _text: None)
+        self.expected = expected or {}  # message name -> why its refusal is expected
+        self.note = note or (lambda _text: None)
         self.pending: list[tuple[str, float]] = []  # (message name, Hz)
         self.accepted: set[str] = set()
         self.refused: dict[str, str] = {}
@@ -68,4 +72,7 @@ class StreamRequests:
             self.refused.pop(name, None)
         else:
             self.refused[name] = why
-            self.report(f"SET_MESSAGE_INTERVAL for {name} refused: {why}")
+            if name in self.expected:
+                self.note(f"SET_MESSAGE_INTERVAL for {name} refused ({why}), as expected: {self.expected[name]}")
+            else:
+                self.report(f"SET_MESSAGE_INTERVAL for {name} refused: {why}")

@@ -44,6 +44,11 @@ OWN_MODES = {
     (PX4, "takeoff"): ("TAKEOFF", "LOITER"),
 }
 
+#: Stream refusals an autopilot is known to give, by autopilot: message name -> why (measured, shared field notes).
+EXPECTED_STREAM_REFUSALS = {
+    PX4: {"MISSION_CURRENT": "PX4 v1.15 streams MISSION_CURRENT at 1 Hz by itself"},
+}
+
 #: Autopilot system states in which a failsafe (or worse) is active.
 FAILSAFE_STATES = ("CRITICAL", "EMERGENCY", "FLIGHT_TERMINATION")
 #: Battery charge states that are the autopilot's critical failsafe or worse.

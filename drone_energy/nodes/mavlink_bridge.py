@@ -104,7 +104,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("resume", "none", "after charging: none, or takeoff (ready to arm, resume_mode, arm, NAV_TAKEOFF, "
           "mission item)", one_of(*RESUME_METHODS)),
     Param("resume_mode", "GUIDED", "mode set before arming to resume (PX4: LOITER)"),
-    Param("takeoff_altitude", 10.0, "m, NAV_TAKEOFF param7", positive),
+    Param("takeoff_altitude", 10.0, "m above home to take off to (NAV_TAKEOFF param7; PX4 reads it above mean sea "
+          "level, so vehicle px4 sends home's AMSL altitude from HOME_POSITION plus this)", positive),
     Param("after_takeoff_mode", "", "mode set after takeoff (e.g. AUTO to go on with the mission); empty: none"),
     Param("mission_mode", "", "the mode that flies the mission; empty: AUTO (ArduPilot) or MISSION (PX4)"),
     Param("resume_mission", True, "before after_takeoff_mode = mission_mode, set the mission item the cycle "
@@ -132,7 +133,11 @@ def cycle_config(p: dict[str, Any]) -> CycleConfig:
     """The cycle's configuration from the parameters; every mode checked against the vehicle's map (ValueError)."""
     vehicle = p["vehicle"]
     mv.canonical_mode(vehicle, "RTL")  # an unknown vehicle fails here, in one line
-    p = dict(p, mission_mode=p["mission_mode"] or ("MISSION" if vehicle == "px4" else "AUTO"))
+    px4 = vehicle == "px4"
+    if px4 and p["charge_method"] == "reset":
+        raise ValueError("charge_method reset: PX4 answers MAV_CMD_BATTERY_RESET with UNSUPPORTED (v1.15.2, measured); "
+                         "use charge_method wait (its simulated pack refills on disarm) or external")
+    p = dict(p, mission_mode=p["mission_mode"] or ("MISSION" if px4 else "AUTO"), takeoff_amsl=px4)
     sites = SiteCheck(radius=p["site_radius"], home_is_site=p["home_is_site"], pads=parse_pads(p["charging_pads"]))
     keys = [k for k in CycleConfig.__dataclass_fields__ if k in p]
     config = CycleConfig(**{k: p[k] for k in keys}, sites=sites)
@@ -165,7 +170,9 @@ class MavlinkBridge(Node):
             signing_link_id=p["signing_link_id"],
             log=lambda text: self.get_logger().info(text),
         )
-        self.streams = StreamRequests(p["ack_timeout"], p["max_attempts"], report=self.get_logger().warn)
+        expected = v.EXPECTED_STREAM_REFUSALS.get(v.PX4 if p["vehicle"] == "px4" else v.ARDUPILOT, {})
+        self.streams = StreamRequests(p["ack_timeout"], p["max_attempts"], report=self.get_logger().warn,
+                                      expected=expected, note=self.get_logger().info)
         self.battery_status: tuple[float, mav.BatteryReading] | None = None
         self.sys_status: tuple[float, mav.BatteryReading] | None = None
         self.period_reading: mav.BatteryReading | None = None
@@ -279,16 +286,16 @@ class MavlinkBridge(Node):
                 self._on_reading(now, "BATTERY_STATUS")
         elif kind == "SYS_STATUS":
             self.sys_status = (now, mav.from_sys_status(msg))
-            self.cycle.on_ready(mv.prearm_ready(msg))
+            self.cycle.on_ready(mv.prearm_ready(msg, health_only=self.p["vehicle"] == "px4"))
             self._on_reading(now, "SYS_STATUS")
         elif kind == "GLOBAL_POSITION_INT":
             where = mv.position(msg)
             if where is not None:
-                self.cycle.on_position(where, mv.relative_altitude(msg))
+                self.cycle.on_position(where, mv.relative_altitude(msg), mv.home_amsl(msg) if where.known else math.nan)
         elif kind == "HOME_POSITION":
             where = mv.position(msg)
             if where is not None:
-                self.cycle.on_home(where)
+                self.cycle.on_home(where, mv.home_amsl(msg) if where.known else math.nan)
         elif kind == "MISSION_CURRENT":
             seq = mv.mission_seq(msg)
             if seq is not None:

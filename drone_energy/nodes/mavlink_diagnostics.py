@@ -79,6 +79,7 @@ def diagnostic_status(node: Any, now: float) -> DiagnosticStatus:
         "mission_seq": "" if cycle.mission_seq is None else cycle.mission_seq,
         "resume_seq": "" if cycle.resume_seq is None else cycle.resume_seq,
         "charging_site": cycle.site_text,
+        "home_amsl_m": f"{cycle.home_amsl:.2f}",
         "autopilot_level_pct": f"{cycle.level:.1f}",
         "cycle_state": cycle.state,
         "cycle_target_pct": f"{cycle.target:.1f}",
