@@ -102,7 +102,11 @@ def encode(request: v.Request, vehicle: str) -> tuple[int, tuple[float, ...]]:
     elif kind == v.ARM:
         params = (1.0,)
     elif kind == v.TAKEOFF:
-        params = (0.0, 0.0, 0.0, math.nan, 0.0, 0.0, float(a[0]))  # yaw NaN: keep the heading
+        # yaw NaN: keep the heading. PX4 reads finite param5/6 as the takeoff's latitude/longitude (0, 0 is the
+        # Gulf of Guinea: measured, it then never climbs and disarms 10 s later); NaN is "here". ArduPilot
+        # ignores them.
+        here = math.nan if vehicle == "px4" else 0.0
+        params = (0.0, 0.0, 0.0, math.nan, here, here, float(a[0]))
     elif kind == v.SET_MISSION_CURRENT:
         params = (float(a[0]),)
     elif kind == v.MESSAGE_INTERVAL:

@@ -7,7 +7,9 @@ documentation; everything else is the ArduCopter behaviour of sim/emulated_copte
   of pymavlink's `px4_map`; on the ground after boot it sits in AUTO.LOITER;
 * MAV_CMD_NAV_TAKEOFF's param7 is an altitude above mean sea level (NaN: MIS_TAKEOFF_ALT, 2.5 m above
   home); one at or below the vehicle is ACCEPTED, then "Already higher than takeoff altitude", and
-  10 s later (COM_DISARM_PRFLT) "Disarmed by auto preflight disarming"; a takeoff ends in LOITER;
+  10 s later (COM_DISARM_PRFLT) "Disarmed by auto preflight disarming"; finite param5/6 are the
+  takeoff's latitude/longitude (0, 0: ACCEPTED, TAKEOFF, no climb, the same disarm); NaN is here;
+  a takeoff ends in LOITER;
 * an armed vehicle that does not take off within 10 s disarms by itself (the same preflight disarm);
 * SET_MESSAGE_INTERVAL for MISSION_CURRENT: FAILED; PX4 streams MISSION_CURRENT at 1 Hz unasked;
 * MAV_CMD_BATTERY_RESET and MAV_CMD_DO_SET_MISSION_CURRENT: UNSUPPORTED (the mission item is set
@@ -75,7 +77,7 @@ class Px4(Copter):
                 return R.MAV_RESULT_FAILED
             return R.MAV_RESULT_ACCEPTED if self.set_mode(name, now) else R.MAV_RESULT_TEMPORARILY_REJECTED
         if cmd == R.MAV_CMD_NAV_TAKEOFF:
-            return self._takeoff(p[6], now)
+            return self._takeoff(p[4], p[5], p[6], now)
         if cmd == R.MAV_CMD_COMPONENT_ARM_DISARM and p[0] == 1.0 and not self.armed:
             if not self.ready(now):
                 self.text(R.MAV_SEVERITY_CRITICAL, "Arming denied: Resolve system health failures first")
@@ -92,12 +94,18 @@ class Px4(Copter):
             return False
         return super().set_mode(name, now)
 
-    def _takeoff(self, amsl: float, now: float) -> int:
+    def _takeoff(self, lat: float, lon: float, amsl: float, now: float) -> int:
         if not self.armed or self.airborne:
             return R.MAV_RESULT_TEMPORARILY_REJECTED
         target = amsl - self.cfg.home_alt if math.isfinite(amsl) else MIS_TAKEOFF_ALT
         self.mode = "TAKEOFF"
         self.event(f"mode TAKEOFF (param7 {amsl:.2f} m AMSL = {target:.2f} m above home)")
+        if math.isfinite(lat) and math.isfinite(lon) and (abs(lat - self.position[0]) > 0.01
+                                                         or abs(lon - self.position[1]) > 0.01):
+            # measured with param5/6 = 0, 0: ACCEPTED, TAKEOFF armed, no climb, the preflight disarm 10 s later
+            self.event(f"takeoff position {lat:.4f}, {lon:.4f} is not here: no climb")
+            self.preflight_disarm_at = now + self.cfg.preflight_disarm
+            return R.MAV_RESULT_ACCEPTED
         if target <= self.altitude(now):
             self.text(R.MAV_SEVERITY_INFO, "Already higher than takeoff altitude")
             self.mode = "LOITER"

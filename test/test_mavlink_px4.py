@@ -91,6 +91,14 @@ def test_px4_takeoff_altitude_is_home_amsl_plus_the_relative_one():
         unknown._takeoff_param()
 
 
+def test_px4_takeoff_goes_up_where_it_is():
+    cmd, params = mv.encode(v.Request(v.TAKEOFF, (47.34,)), "px4")
+    assert cmd == M.MAV_CMD_NAV_TAKEOFF and params[6] == pytest.approx(47.34, abs=1e-6)
+    assert all(math.isnan(p) for p in params[3:6])  # yaw, latitude, longitude: NaN is "keep" / "here" for PX4
+    _, ardupilot = mv.encode(v.Request(v.TAKEOFF, (15.0,)), "arducopter")
+    assert ardupilot[4:6] == (0.0, 0.0)
+
+
 def test_px4_configuration_rules():
     assert cycle_config(defaults(vehicle="px4", resume_mode="LOITER")).takeoff_amsl
     assert not cycle_config(defaults()).takeoff_amsl
@@ -180,13 +188,17 @@ def test_emulated_px4_answers_as_the_real_one(px4):
 def test_emulated_px4_takes_off_to_an_amsl_altitude_and_disarms_on_a_relative_one(px4):
     emu, gcs = px4(start_flying=False, preflight_disarm=1.0, takeoff_duration=0.5)
     assert gcs.command(ARM, 1) == v.ACCEPTED
-    assert gcs.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 15.0) == v.ACCEPTED  # 15 m AMSL: below the ground
+    assert gcs.command(TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 15.0) == v.ACCEPTED  # 15 m AMSL: underground
     text = gcs.recv("STATUSTEXT", cond=lambda t: "Disarmed" in t.text, timeout=5)
     assert text.text == "Disarmed by auto preflight disarming" and not emu.snapshot()["airborne"]
     assert any("Already higher than takeoff altitude" in t for _, t in emu.events)
+    assert gcs.command(ARM, 1) == v.ACCEPTED
+    assert gcs.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, HOME_ALT + 15.0) == v.ACCEPTED  # to latitude 0, longitude 0
+    gcs.recv("STATUSTEXT", cond=lambda t: "Disarmed" in t.text, timeout=5)
+    assert not emu.snapshot()["airborne"] and any("is not here: no climb" in t for _, t in emu.events)
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 1e5) == v.ACCEPTED
     assert gcs.command(ARM, 1) == v.ACCEPTED
-    assert gcs.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, HOME_ALT + 15.0) == v.ACCEPTED
+    assert gcs.command(TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, HOME_ALT + 15.0) == v.ACCEPTED
     pos = gcs.recv("GLOBAL_POSITION_INT", cond=lambda p: p.relative_alt >= 14_900, timeout=5)
     assert pos.alt == pytest.approx((HOME_ALT + 15.0) * 1000, abs=2)
     hb = gcs.recv("HEARTBEAT", cond=lambda h: mv.heartbeat(h).mode == "LOITER")  # PX4's takeoff ends in Hold
