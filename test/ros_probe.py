@@ -21,6 +21,17 @@ def exe(name: str) -> str:
     return str(LIB / name)
 
 
+def spin_until(executor, wait_until: Callable[..., object], cond: Callable[[], object], timeout: float = 20.0,
+               what: str = "condition"):
+    """conftest's wait_until(cond), spinning `executor` once (up to 10 ms) between checks."""
+
+    def spun():
+        executor.spin_once(timeout_sec=0.01)
+        return cond()
+
+    return cond() or wait_until(spun, timeout=timeout, interval=0.0, what=what)
+
+
 class RosProbe:
     def __init__(self, wait_until: Callable[..., object], name: str = "probe") -> None:
         self._wait_until = wait_until
@@ -41,12 +52,7 @@ class RosProbe:
 
     def wait(self, cond: Callable[[], object], timeout: float = 20.0, what: str = "condition"):
         """conftest's wait_until, spinning the node between checks."""
-
-        def spun():
-            self.spin(0.01)
-            return cond()
-
-        return cond() or self._wait_until(spun, timeout=timeout, interval=0.0, what=what)
+        return spin_until(self.executor, self._wait_until, cond, timeout, what)
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -23,6 +23,7 @@ import pytest
 import rclpy
 from mavlink_harness import free_port
 from rclpy.executors import SingleThreadedExecutor
+from ros_probe import spin_until
 from sensor_msgs.msg import BatteryState
 
 from drone_energy.nodes.mavlink_bridge import MavlinkBridge
@@ -113,11 +114,7 @@ class Bridge:
         self._wait_until = wait_until
 
     def wait(self, cond, what: str, timeout: float = 20.0):
-        def spun():
-            self.executor.spin_once(timeout_sec=0.01)
-            return cond()
-
-        return cond() or self._wait_until(spun, timeout=timeout, interval=0.0, what=what)
+        return spin_until(self.executor, self._wait_until, cond, timeout, what)
 
     def close(self) -> None:
         self.executor.shutdown()

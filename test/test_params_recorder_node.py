@@ -15,6 +15,7 @@ import rclpy
 from mcap.reader import make_reader
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_probe import spin_until
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32
 
@@ -37,11 +38,7 @@ def recorder(tmp_path, wait_until, **params):
         executor.add_node(n)
 
     def wait(cond, what: str, timeout: float = 20.0):
-        def spun():
-            executor.spin_once(timeout_sec=0.02)
-            return cond()
-
-        return cond() or wait_until(spun, timeout=timeout, interval=0.0, what=what)
+        return spin_until(executor, wait_until, cond, timeout, what)
 
     try:
         yield node, helper, wait

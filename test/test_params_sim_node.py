@@ -16,6 +16,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_probe import spin_until
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Empty, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -59,11 +60,7 @@ class World:
             h.create_service(Trigger, f"{ns}/reset_mission", lambda req, res: setattr(res, "success", True) or res)
 
     def wait(self, cond, timeout: float = 20.0, what: str = "condition"):
-        def spun():
-            self.executor.spin_once(timeout_sec=0.02)
-            return cond()
-
-        return cond() or self._wait_until(spun, timeout=timeout, interval=0.0, what=what)
+        return spin_until(self.executor, self._wait_until, cond, timeout, what)
 
     def close(self) -> None:
         self.executor.shutdown()
