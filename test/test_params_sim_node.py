@@ -23,8 +23,11 @@ from std_srvs.srv import Trigger
 
 from drone_energy.config import load_file
 from drone_energy.evaluate import Plant, draw
+from drone_energy.pads.client import PAD_STEP, PadMission
+from drone_energy.pads.onboard import PadDecision
 from msg_adapters.battery import OcvCurve, gauge_fraction
 from msg_adapters.qos import START_QOS
+from msg_adapters.runtime import belief_msg
 from sim.sim_node import SimNode
 
 SEC = 1_000_000_000
@@ -210,3 +213,56 @@ def test_ocv_parameters_give_the_voltage_field(world, cells, percent, volts):
         want = float(np.float32(curve.to_voltage(m.percentage * 100)))
         assert m.voltage == pytest.approx(want, rel=1e-6) and math.isfinite(m.voltage)
     assert sim.messages[0].voltage / cells < 4.3  # per cell: the curve's, whatever the cell count
+
+
+@pytest.mark.parametrize("rate", [5.0, 20.0])
+def test_mode_free_steps_at_rate(world, rate):
+    sim = world.sim(drones=1, mode="free", rate=rate, reset_nodes=False)
+    before = {t.timer_period_ns for t in sim.timers}
+    sim._start()
+    added = {t.timer_period_ns for t in sim.timers} - before
+    assert added == {int(round(1e9 / rate))}  # one step every 1/rate s
+    sim.on_rate()
+    assert sim.plant.t == 1  # a step with no decision: the drone charges 0 (a straggler)
+    lockstep = world.sim(drones=1, mode="lockstep", rate=rate, reset_nodes=False, namespace_prefix="/ls_")
+    before = {t.timer_period_ns for t in lockstep.timers}
+    lockstep._start()
+    assert {t.timer_period_ns for t in lockstep.timers} == before  # lockstep: steps follow the decisions
+
+
+@pytest.mark.parametrize("resend", [0.0, 0.1])
+def test_resend_after_re_sends_a_silent_drones_reading(world, resend):
+    sim = world.sim(drones=1, resend_after=resend, step_timeout=30.0, reset_nodes=False)
+    sim._start()  # lockstep; the drone never decides
+    start = time.monotonic()
+    world.wait(lambda: time.monotonic() - start > 0.8, what="0.8 s of silence")
+    # 0.1 s, then twice as long each time up to 0.4 s: at 0.1, 0.3, 0.7 s
+    assert sim.resent == 0 if resend == 0 else 2 <= sim.resent <= 4
+    assert sim.plant.t == 0  # step_timeout (30 s) has not passed
+
+
+@pytest.mark.parametrize("ack", [0.5, 3.0])
+def test_ack_timeout_bounds_the_wait_at_the_end(world, ack):
+    sim = world.sim(drones=1, steps=1, ack_timeout=ack)
+    world.drone("/drone_0")
+    world.wait(lambda: sim.state == "running", what="step 0")
+    sim._advance()  # the last step: the drones are reset, their answers awaited at most ack_timeout
+    assert sim.state == "ending" and ack - 0.1 < sim.end_deadline - time.monotonic() <= ack
+    world.wait(lambda: sim.done, what="the end")
+
+
+@pytest.mark.parametrize("pads", [False, True])
+def test_pads_makes_the_batteries_follow_each_drones_pad_mode(world, pads):
+    sim = world.sim(drones=1, pads=pads, reset_nodes=False)
+    assert isinstance(sim.plant, PadMission) == pads
+    sim._start()
+    before = float(sim.plant.x[0])
+    # The drone says it charges 10 points on a pad this step (pad_mode 3)
+    d = PadDecision(0, 50.0, True, 50.0, 1.0, 10.0, 0, False, kind=PAD_STEP, bought=10.0, release=False)
+    sim.on_belief(0, belief_msg(d))  # the only drone decided: the step is applied
+    assert sim.plant.t == 1
+    gained = float(sim.plant.x[0]) - before
+    if pads:  # on the pad: the charge, and nothing consumed
+        assert gained == pytest.approx(10.0, abs=1e-9)
+    else:  # pad_mode ignored: a flying step, the charge less the step's consumption
+        assert gained < 10.0 - 1e-6
