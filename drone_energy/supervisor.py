@@ -36,6 +36,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -390,11 +391,25 @@ def terminate_raises() -> Iterable[None]:
     def handler(signum: int, frame: object) -> None:
         raise Terminated(signal.Signals(signum).name)
 
+    def unraisable(info) -> None:
+        # The handler ran where Python swallows exceptions (a __del__; an at-fork hook: logging's runs after
+        # every fork of a child) and the Terminated was lost: signal again from another thread 10 ms later, so
+        # that the handler runs once more, by then in ordinary code, where the exception propagates (were it
+        # swallowed again, this repeats). Not from here: the handler would run inside this hook.
+        exc = info.exc_value
+        if isinstance(exc, (Terminated, KeyboardInterrupt)):
+            signum = signal.Signals[str(exc)] if isinstance(exc, Terminated) else signal.SIGINT
+            threading.Timer(0.01, os.kill, (os.getpid(), signum)).start()
+        else:
+            old_hook(info)
+
     old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
     old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
+    old_hook, sys.unraisablehook = sys.unraisablehook, unraisable
     try:
         yield
     finally:
+        sys.unraisablehook = old_hook
         for s, h in old.items():
             signal.signal(s, h)
 

@@ -13,6 +13,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 from drone_energy.supervisor import SHM_DIR, Supervisor, _bases_in_use, _shm_base, pid_alive, start_discovery_server
 
 HERE = Path(__file__).resolve().parent
@@ -175,3 +177,26 @@ def test_children_stop_on_sigint_even_when_the_supervisor_ignores_it(tmp_path, w
         signal.signal(signal.SIGINT, old)
     assert report.killed == []
     assert report.returncodes["sleeper"] in (-signal.SIGINT, 1)  # KeyboardInterrupt, not SIGKILL
+
+
+@pytest.mark.parametrize("sig, exc", [(signal.SIGTERM, "Terminated"), (signal.SIGINT, "KeyboardInterrupt")])
+def test_a_signal_during_an_ignored_exception_context_still_stops(sig, exc):
+    """A SIGTERM or SIGINT whose handler runs where Python swallows exceptions (a __del__, an at-fork hook such as
+    logging's, run after every fork of a child) must not be lost: `test_sigterm_removes_the_hosts` saw the
+    runner fly its whole mission after "Exception ignored in: <function _releaseLock>"."""
+    import time
+
+    from drone_energy import supervisor
+
+    class SignalsInDel:
+        def __del__(self) -> None:
+            os.kill(os.getpid(), sig)
+            for _ in range(1000):  # the handler runs at one of these bytecodes, inside __del__
+                pass
+
+    expected = supervisor.Terminated if exc == "Terminated" else KeyboardInterrupt
+    with pytest.raises(expected), supervisor.terminate_raises():
+        SignalsInDel()  # dropped at once: __del__ runs now
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            pass
