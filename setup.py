@@ -33,7 +33,8 @@ INSTALL_REQUIRES = [
 TEST_REQUIRES = [
     "pytest",
     "pytest-timeout",
-    "pytest-rerunfailures",  # multi-process ROS tests: see README "Tests"
+    "pytest-rerunfailures",  # reruns only for tests marked flaky_ros (test/conftest.py, README "Tests")
+    "pytest-xdist>=2.5",  # parallel workers, --dist loadgroup (2.5): scripts/test.sh
     "ruff",
     "onnxruntime",
     "rosbags",

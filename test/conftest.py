@@ -6,6 +6,14 @@
 * `wait_until` polls a condition with a timeout: tests never sleep a fixed time.
 * `procs` starts child processes in their own process group and always tears
   them down (SIGINT, a grace period, then SIGKILL), even when the test fails.
+* Reruns: a test runs once. Only a test marked `flaky_ros(reason="...")` (a
+  multi-process test whose race lies in DDS discovery or the machine, not in
+  our code) is re-run, up to FLAKY_RERUNS times; the summary lists each rerun
+  with its reason (README "Tests").
+* Parallel runs (pytest-xdist, `scripts/test.sh`): every worker is a pytest
+  process of its own, so it claims its own ROS domain below. Each test module
+  stays on one worker (its module fixtures are made once, its tests keep their
+  order); GROUPS put modules that must not overlap on the same worker.
 """
 
 from __future__ import annotations
@@ -33,6 +41,69 @@ os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
     p for p in (sys.prefix, os.environ.get("AMENT_PREFIX_PATH", "")) if p
 )
+
+
+#: Reruns of a flaky_ros test (the first run included, at most 1 + FLAKY_RERUNS runs).
+FLAKY_RERUNS = 2
+#: Modules that share one xdist group (so one worker, one after the other), and why.
+GROUPS = {
+    # Both make network namespaces as root, and "the next run removes a crashed run's namespaces" is
+    # checked in each: another worker's --hosts run would remove them first. Also the heaviest CPU users.
+    "test_hosts.py": "netns",
+    "test_multihost.py": "netns",
+}
+#: Modules whose tests go to the workers one by one: independent (no module fixture, own domain, free
+#: ports, own tmp dirs) and long, so that one worker would otherwise run them end to end.
+SPLIT = {"test_journeys.py"}
+#: Started first, longest first (a full parallel run under load: the netns group about 300 s, the
+#: calibrate journey 180 s, the others 60-120 s each), so that no long one is left for the end. A prefix
+#: of "file::test" matches; everything else follows in collection order.
+LONGEST_FIRST = (
+    "test_multihost.py", "test_hosts.py", "test_journeys.py::test_journey_runs[calibrate]",
+    "test_journeys.py::test_journey_runs[autopilot]", "test_journeys.py", "test_docs.py", "test_swarm.py",
+    "test_ros_runtime.py", "test_mavlink_bridge.py", "test_belief_faults.py", "test_mavlink_autopilot.py",
+    "test_colcon_install.py", "test_swarm_pads.py",
+)
+
+
+def _name(item: pytest.Item) -> str:
+    """'test_x.py::test_y[param]': the file's name and the test."""
+    return f"{Path(str(item.path)).name}::{item.nodeid.split('::', 1)[-1]}"
+
+
+def _rank(item: pytest.Item) -> int:
+    name = _name(item)
+    return next((i for i, prefix in enumerate(LONGEST_FIRST) if name.startswith(prefix)), len(LONGEST_FIRST))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        marker = item.get_closest_marker("flaky_ros")
+        if marker is not None:
+            if not str(marker.kwargs.get("reason", "")).strip():
+                raise pytest.UsageError(f"{item.nodeid}: flaky_ros needs reason='...' (what race, and why it is not ours)")
+            item.add_marker(pytest.mark.flaky(reruns=FLAKY_RERUNS))
+            item.user_properties.append(("flaky_ros", marker.kwargs["reason"]))  # reports carry it to the summary
+        if item.get_closest_marker("xdist_group") is None:
+            module = Path(str(item.path)).name
+            item.add_marker(pytest.mark.xdist_group(_name(item) if module in SPLIT else GROUPS.get(module, module)))
+    items.sort(key=_rank)  # stable: else as collected
+
+
+_RERUNS: dict[str, tuple[int, str]] = {}  # nodeid -> (reruns, the marker's reason)
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.outcome == "rerun":
+        n, _ = _RERUNS.get(report.nodeid, (0, ""))
+        _RERUNS[report.nodeid] = (n + 1, dict(report.user_properties).get("flaky_ros", "?"))
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    """One line: how many reruns (0 is the goal), then each rerun test and the reason its marker gives."""
+    terminalreporter.write_line(f"reruns: {sum(n for n, _ in _RERUNS.values())} (only tests marked flaky_ros re-run)")
+    for nodeid, (n, reason) in sorted(_RERUNS.items()):
+        terminalreporter.write_line(f"  rerun x{n} {nodeid}: {reason}")
 
 
 @pytest.fixture(scope="session")
