@@ -1,6 +1,11 @@
-"""Plot the DDPG benchmarks: results/bench_ddpg.json and results/peer_sb3.json -> results/ddpg_benchmarks.png.
+"""Plot and tabulate the DDPG benchmarks: results/bench_ddpg.json and results/peer_sb3.json ->
+results/ddpg_benchmarks.png and the two tables of results/ddpg_benchmarks.md.
 
     .venv/bin/python bench/plot_ddpg_benchmarks.py [--results results]
+
+The tables go between their markers in ddpg_benchmarks.md (BAND_MARKERS, PEER_MARKERS); the prose
+around them is the file's own. Nothing is trained: the JSON files are the runs of
+bench/ddpg_time_to_band.py and bench/peer_sb3.py.
 
 Left: seconds of training until the 1 % band (100,000 common-random-number episodes
 against the exact DP) per seed, for `mean_time` and `mean`; a seed that never got
@@ -19,6 +24,49 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
+
+from drone_energy.experiments.scaling import replace_marked  # noqa: E402
+
+BAND_MARKERS = ("<!-- ddpg-band:begin (bench/plot_ddpg_benchmarks.py) -->", "<!-- ddpg-band:end -->")
+PEER_MARKERS = ("<!-- ddpg-peers:begin (bench/plot_ddpg_benchmarks.py) -->", "<!-- ddpg-peers:end -->")
+
+
+def band_table(band: dict) -> str:
+    """Time to the 1 % band, one row per (observation, seed) run of bench/ddpg_time_to_band.py."""
+    rows = ["| obs | seed | time to band | episodes then | gap then (SE) | whole run | load (before -> after) |",
+            "|---|---|---|---|---|---|---|"]
+    for r in band["runs"]:
+        hit = r["reached"]
+        then = (f"**{hit['seconds']:.1f} s** | {hit['episodes']:,} | {hit['gap_percent']:.2f}% ({r['gap_se_percent']:.2f})"
+                if hit else f"not reached | | {r['gap_percent_at_stop']:.2f}% at the end ({r['gap_se_percent']:.2f})")
+        rows.append(f"| {r['obs']} | {r['seed']} | {then} | {r['episodes']:,} ep in {r['trained_s']:.1f} s "
+                    f"| {r['load_before']:.2f} -> {r['load_after']:.2f} |")
+    return "\n".join(rows)
+
+
+def peer_table(peers: dict) -> str:
+    """Gap to the exact DP after the same budget: ours, SB3 DDPG, SB3 TD3 per seed (bench/peer_sb3.py)."""
+    algos = ("ours", "DDPG", "TD3")
+    by = {(r["algo"], r["seed"]): r for r in peers["runs"]}
+    rows = ["| seed | ours (fast) | SB3 DDPG | SB3 TD3 | load |", "|---|---|---|---|---|"]
+    for seed in sorted({r["seed"] for r in peers["runs"]}):
+        cells = [f"{by[a, seed]['gap_percent']:.2f}% ({by[a, seed]['episodes']:,} ep)" for a in algos]
+        cells[0] = f"**{cells[0].split(' ', 1)[0]}** {cells[0].split(' ', 1)[1]}"
+        rows.append(f"| {seed} | " + " | ".join(cells) + " | "
+                    + " / ".join(f"{by[a, seed]['load_before']:.1f}" for a in algos) + " |")
+    med = [f"{peers['summary'][a]['median_gap_percent']:.2f}%" for a in algos]
+    rows.append(f"| **median** | **{med[0]}** | {med[1]} | {med[2]} | |")
+    return "\n".join(rows)
+
+
+def write_tables(results: Path, band: dict, peers: dict) -> Path:
+    md = results / "ddpg_benchmarks.md"
+    text = md.read_text()
+    for markers, table in ((BAND_MARKERS, band_table(band)), (PEER_MARKERS, peer_table(peers))):
+        # replace_marked joins the text after the end marker to it: keep the paragraph break
+        text = replace_marked(text, markers, table).replace(f"{markers[1]}\n", f"{markers[1]}\n\n", 1)
+    md.write_text(text)
+    return md
 
 
 def main() -> None:
@@ -60,7 +108,7 @@ def main() -> None:
     fig.tight_layout()
     out = args.results / "ddpg_benchmarks.png"
     fig.savefig(out, dpi=120)
-    print(f"written {out}")
+    print(f"written {out} and the tables of {write_tables(args.results, band, peers)}")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@
 * `on_files` adds docgen.PAGES (CLI, node and API references), built from the code at every
   build (they never exist on disk, so they cannot go stale), and the committed results/*.md and
   *.png under results/.
-* `on_page_markdown` replaces `<!-- generated: NAME -->` with docgen.SNIPPETS[NAME]() (e.g. the
-  policy specs from the policy registry) and `<!-- results-list -->` with the results files.
+* `on_page_markdown` replaces `<!-- generated: NAME -->` with SNIPPETS[NAME]() (docgen's, e.g. the
+  policy specs from the policy registry, and results_tables', the figures the pages quote, read
+  from the results files) and `<!-- results-list -->` with the results files.
 """
 
 from __future__ import annotations
@@ -17,10 +18,12 @@ from mkdocs.structure.files import File, Files
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import docgen  # noqa: E402
+import results_tables  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS_LIST = "<!-- results-list -->"
 SNIPPET = re.compile(r"^<!-- generated: ([a-z-]+) -->$", re.M)
+SNIPPETS = {**docgen.SNIPPETS, **results_tables.SNIPPETS}
 
 
 def results_files() -> list[Path]:
@@ -48,4 +51,4 @@ def results_list() -> str:
 def on_page_markdown(markdown: str, page, config, files) -> str:
     if RESULTS_LIST in markdown:
         markdown = markdown.replace(RESULTS_LIST, results_list())
-    return SNIPPET.sub(lambda m: docgen.SNIPPETS[m.group(1)](), markdown)
+    return SNIPPET.sub(lambda m: SNIPPETS[m.group(1)](), markdown)
