@@ -25,7 +25,8 @@ station: the bridge must stop its cycle, send nothing more and refuse new reques
 its socket goes silent both ways), then lets it go on: the cycle must still complete and resume.
 
 --sim-bat-drain S sets SIM_BAT_DRAIN (s for 100 %; default 600): the ULog files PX4 writes (one per
-arming, under <dir>/log/) are copied to --ulog-dir for `drone-energy fit`. Never commit PX4's source
+arming, under <dir>/log/) are copied to --ulog-dir for `drone-energy fit`, each with a copy that holds
+only battery_status and vehicle_status (`*_battery.ulg`, about 100 KiB a minute). Never commit PX4's source
 or build (shared field notes).
 """
 
@@ -147,7 +148,17 @@ def main() -> int:
             out.mkdir(parents=True, exist_ok=True)
             for ulg in sorted(work.glob("log/**/*.ulg")):
                 shutil.copy2(ulg, out / f"{ulg.parent.name}_{ulg.name}")
-                print(f"sitl_check_px4: copied {ulg} to {out}")
+                small = out / f"{ulg.parent.name}_{ulg.stem}_battery.ulg"
+                battery_only(ulg, small)
+                print(f"sitl_check_px4: copied {ulg} to {out} (and {small.name}: battery_status and vehicle_status "
+                      f"only, {small.stat().st_size / 1024:.0f} KiB)")
+
+
+def battery_only(ulg: Path, out: Path) -> None:
+    """The ULog with only the topics `fit` reads (pyulog's own reader and writer; PX4's full log is ~15 MB/min)."""
+    from pyulog import ULog
+
+    ULog(str(ulg), ["battery_status", "vehicle_status"]).write_ulog(str(out))
 
 
 def start_cycle(gcs: Gcs, probe: Probe, tl: Timeline, args) -> int:
@@ -194,10 +205,15 @@ def check_cycle(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: flo
 
 
 def check_failsafe(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: float, bridge) -> bool:
+    # BAT1_V_LOAD_DROP 0: PX4's gauge then reads the simulated pack's voltage as it is (with the default 0.1 V
+    # per cell times the throttle it reads 100 % for the first minutes of a flight), so the ULog of this run is
+    # the one `drone-energy fit` recovers SIM_BAT_DRAIN from.
     for name, value, int32 in (("SIM_BAT_MIN_PCT", 0.0, False), ("BAT_LOW_THR", 0.30, False),
-                               ("BAT_CRIT_THR", 0.20, False), ("COM_LOW_BAT_ACT", 3, True)):
+                               ("BAT_CRIT_THR", 0.20, False), ("COM_LOW_BAT_ACT", 3, True),
+                               ("BAT1_V_LOAD_DROP", 0.0, False)):
         gcs.set_param(name, value, int32)
-    tl.add("check", "PX4 battery failsafe: COM_LOW_BAT_ACT 3, BAT_LOW_THR 0.30, BAT_CRIT_THR 0.20, SIM_BAT_MIN_PCT 0")
+    tl.add("check", "PX4 battery failsafe: COM_LOW_BAT_ACT 3, BAT_LOW_THR 0.30, BAT_CRIT_THR 0.20, SIM_BAT_MIN_PCT 0, "
+                    "BAT1_V_LOAD_DROP 0")
     fly(gcs, tl, args.square)
     gcs.wait(lambda m: gcs.mode == "RTL", 900, "PX4's own failsafe RTL")
     gcs.wait(lambda m: (watch() or True) and probe.diag().get("autopilot_failsafe", ""), 30,
