@@ -236,9 +236,14 @@ def evaluate(
     """Mean discounted cost and counters of `policy` over `episodes` episodes."""
     d = draws if draws is not None else draw(p, episodes, seed)
     costs, c, _ = simulate(p, policy, d, filter_params=filter_params)
+    return evaluation_of(getattr(policy, "name", type(policy).__name__), costs, c)
+
+
+def evaluation_of(name: str, costs: np.ndarray, c: dict) -> Evaluation:
+    """An Evaluation from per-episode discounted costs and the counters of `simulate` (same keys)."""
     n = costs.size
     return Evaluation(
-        policy=getattr(policy, "name", type(policy).__name__),
+        policy=name,
         episodes=n,
         mean=float(costs.mean()),
         stderr=float(costs.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan"),

@@ -76,32 +76,41 @@ def quantile_factor(eps: float) -> float:
     return float(-ndtri(check_eps(eps)))
 
 
-def z_min(p: ModelParams, eps: float, var, t: int | None = None) -> np.ndarray | float:
+def z_min(p: ModelParams, eps: float, var, t: int | None = None, ret_mean=0.0, ret_var=0.0,
+          cap=FULL) -> np.ndarray | float:
     """Floor on the post-decision mean m + a that keeps P(critical) <= eps.
 
     `var` is the belief variance sigma_t^2: a float (then `t` names the step in
-    the error) or an array whose first axis is the step t. Raises InfeasibleRisk
-    where the floor lies above 100.
+    the error) or an array whose first axis is the step t. With the way home
+    (docs/concepts/way_home.md) the event is x + a - D - R < x_safe, R ~ N(ret_mean,
+    ret_var) the energy to get home from where the step ends, so the floor moves up
+    by ret_mean and its spread includes ret_var; `cap` is the highest post-decision
+    mean a charge reaches (100 - R(d_t) there; arrays broadcast against `var`).
+    Raises InfeasibleRisk where the floor lies above the cap (without the way home,
+    above 100). With ret_mean = ret_var = 0 this is the paper's floor, bit for bit.
     """
     zq = quantile_factor(eps)
-    scalar = np.ndim(var) == 0
+    scalar = np.ndim(var) == 0 and np.ndim(ret_mean) == 0 and np.ndim(ret_var) == 0 and np.ndim(cap) == 0
     v = np.asarray(var, dtype=float)
     # The floor is where the post-decision law's x_safe-quantile sits: mean - Dbar at y = floor.
     _, post_var = _post_law(p, 0.0, v, 0.0)
-    floor = p.x_safe + p.mean_consumption + zq * np.sqrt(post_var)
-    bad = floor > FULL + 1e-12
+    floor = p.x_safe + p.mean_consumption + ret_mean + zq * np.sqrt(post_var + ret_var)
+    cap_b = np.broadcast_to(np.asarray(cap, dtype=float), np.shape(floor))
+    bad = floor > cap_b + 1e-12
     if np.any(bad):
         if scalar:
             where = f"t={t}" if t is not None else "this step"
-            worst = float(floor)
-            var_bad = float(v)
+            worst, var_bad, cap_bad = float(floor), float(v), float(cap)
         else:
             idx = np.argwhere(bad)[0]
             where = f"t={int(idx[0])}" + (f" (variance column {int(idx[1])})" if idx.size > 1 else "")
             worst = float(floor[tuple(idx)])
-            var_bad = float(v[tuple(idx)])
+            var_bad = float(np.broadcast_to(v, np.shape(floor))[tuple(idx)])
+            cap_bad = float(cap_b[tuple(idx)])
+        reach = "100" if cap_bad == FULL else f"{cap_bad:.2f}, what a charge there can reach (100 - the way home)"
         raise InfeasibleRisk(
-            f"max_risk eps={eps:g} is infeasible at {where}: it needs m + a >= {worst:.2f} > 100 "
+            f"max_risk eps={eps:g} is infeasible at {where}: it needs m + a >= {worst:.2f} > {reach} "
             f"(belief variance {var_bad:.3g}); raise eps or lower sd_consumption"
+            + ("" if cap_bad == FULL else ", or bring the mission closer to home")
         )
     return float(floor) if scalar else floor

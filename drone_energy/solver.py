@@ -14,6 +14,12 @@
   only at x >= z_min,t, a charge goes to the best y in [max(x, z_min,t), 100]);
   `risk_price=lam` adds lam * P(critical) per step, undiscounted, to the step
   cost (the Lagrangian of the mission risk budget, searched in `safety`).
+  `way_home` (a `way_home.WayHome`: the energy R(d_t) to get home at every
+  step of a planned mission, docs/concepts/way_home.md) makes the per-step data
+  time-varying: the cost and the floor are on the margin x + a - D - R(d_{t+1}),
+  a charge pays 2c R(d_t) more (it buys the legs home and back) and reaches at
+  most 100 - R(d_t). Without it (or with R = 0)
+  every array is the paper's, bit for bit.
 * `solve_stationary`: the infinite-horizon discounted problem at the
   stationary variance, by value iteration (one (s, S) pair).
 * `solve_discretized`: the paper's Approach 4, grid {D, 2D, ..., 100} with
@@ -31,6 +37,7 @@ from scipy.special import ndtr
 
 from drone_energy import belief, risk
 from drone_energy.model import FULL, ModelParams, expected_holding_cost
+from drone_energy.way_home import WayHome
 
 
 @dataclass
@@ -123,15 +130,20 @@ class _Decision:
     jump: float = 0.0
 
 
-def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: float = -math.inf) -> _Decision:
-    """V(x) = -c x + min(G(x), K + min_{x < y <= 100} G(y)) and the (s, S) it implies.
+def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: float = -math.inf,
+            fixed_cost: float | None = None, cap: float = FULL) -> _Decision:
+    """V(x) = -c x + min(G(x), K + min_{x < y <= grid[i100]} G(y)) and the (s, S) it implies.
 
     With a floor (z_min of the chance constraint) every post-decision level y must
     be >= floor: no-charge is ruled out below it and a charge goes to the best y
     in [max(x, floor), 100]. The floor itself is a candidate (G interpolated
     there), else it would be met only to within one grid step.
+    The way home: `fixed_cost` (default K) is K + 2c R(d_t), `i100` the last grid
+    point at or below `cap` = 100 - R(d_t). A charge still ends above x (it buys its
+    legs and more): a landing only to burn energy is ruled out (docs/concepts/way_home.md).
     """
     n = grid.size
+    fixed = p.fixed_cost if fixed_cost is None else fixed_cost
     constrained = floor > -math.inf
     if constrained:
         g_floor = float(np.interp(floor, grid, g))
@@ -152,11 +164,11 @@ def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: f
             S, g_min = floor, g_floor
         else:
             # refine on the unmasked G, then keep S feasible
-            S = max(floor, _refine_min(grid, g[: i100 + 1], j_star))
+            S = max(floor, min(_refine_min(grid, g[: i100 + 1], j_star), cap))
     else:
-        S = _refine_min(grid, reachable, j_star)
-    charge = p.fixed_cost + best_after < masked
-    value = -p.unit_cost * grid + np.minimum(masked, p.fixed_cost + best_after)
+        S = min(_refine_min(grid, reachable, j_star), cap)  # the refinement may not pass the cap (no-op at 100)
+    charge = fixed + best_after < masked
+    value = -p.unit_cost * grid + np.minimum(masked, fixed + best_after)
     # (s, S) structure on [x_min, 100]: charging exactly on a prefix of the grid.
     c = charge[: i100 + 1]
     n_charge = int(c.sum())
@@ -170,15 +182,15 @@ def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: f
             s = floor  # only the constraint forces charges: s is the floor itself
         elif last + 1 <= i100:
             # crossing of G(x) = K + min G between grid[last] and grid[last + 1]
-            f0 = masked[last] - (p.fixed_cost + g_min)
-            f1 = masked[last + 1] - (p.fixed_cost + g_min)
+            f0 = masked[last] - (fixed + g_min)
+            f1 = masked[last + 1] - (fixed + g_min)
             frac = f0 / (f0 - f1) if f0 != f1 else 0.5
             s = float(grid[last] + np.clip(frac, 0.0, 1.0) * (grid[last + 1] - grid[last]))
         else:
             s = FULL
     if not constrained:
         return _Decision(value, s, S, structure_ok)
-    level = p.fixed_cost + g_min
+    level = fixed + g_min
     return _Decision(value, max(s, floor), S, structure_ok, floor, level, min(g_floor - level, 0.0))
 
 
@@ -214,24 +226,30 @@ def _cost_to_go(
     w_next: np.ndarray,
     cache: dict | None = None,
     price: float = 0.0,
+    ret_mean: float = 0.0,
+    ret_var: float = 0.0,
 ) -> np.ndarray:
     """G(y) = c y + L(y) + alpha E V_{t+1}(y - Dbar + w); w_next = E V_{t+1}(. + w) on the grid.
 
     `price` > 0 adds price * P(critical | y) to L (the Lagrangian's risk term).
     `cache` maps a belief variance to c y + L(y): the variance schedule reaches its
     fixed point within a few steps, so most steps reuse the same array.
+    With the way home L is E h of the margin y - D - R, R ~ N(ret_mean, ret_var) the
+    energy to get home from where the step ends (0, 0: the paper's L).
     """
-    immediate = cache.get(var) if cache is not None else None
+    key = (var, ret_mean, ret_var)
+    immediate = cache.get(key) if cache is not None else None
     if immediate is None:
-        immediate = p.unit_cost * grid + expected_holding_cost(p, grid - p.mean_consumption, var + p.sd_consumption**2)
+        immediate = p.unit_cost * grid + expected_holding_cost(
+            p, grid - p.mean_consumption - ret_mean, var + p.sd_consumption**2 + ret_var)
         if cache is not None:
-            cache[var] = immediate
+            cache[key] = immediate
     if price:
-        crit = cache.get(("critical", var)) if cache is not None else None
+        crit = cache.get(("critical", key)) if cache is not None else None
         if crit is None:
-            crit = risk.below_probability(p, p.x_safe, grid, var, 0.0)
+            crit = risk.below_probability(p, p.x_safe + ret_mean, grid, var + ret_var, 0.0)
             if cache is not None:
-                cache[("critical", var)] = crit
+                cache[("critical", key)] = crit
         immediate = immediate + price * crit
     return immediate + p.discount * _interp_linear(grid - p.mean_consumption, grid, w_next)
 
@@ -257,13 +275,16 @@ def solve_exact(
     keep_arrays: bool = False,
     max_risk: float | None = None,
     risk_price: float = 0.0,
+    way_home: WayHome | None = None,
 ) -> Solution:
     """Backward induction on the belief mean (SPEC.md section 3).
 
     `max_risk` (eps): the per-step chance constraint on every column (raises
     risk.InfeasibleRisk where z_min > 100). `risk_price` (lambda >= 0): price per
     expected critical event, counted undiscounted, so step t's G carries
-    lambda * alpha^-t * P(critical) (V_t is in step-t units).
+    lambda * alpha^-t * P(critical) (V_t is in step-t units). `way_home`: the
+    planned mission's energy to get home per step (p.horizon + 1 entries), see the
+    module docstring; z_min then raises where it lies above 100 - R(d_t).
     """
     start = time.perf_counter()
     if not (math.isfinite(risk_price) and risk_price >= 0):
@@ -276,7 +297,17 @@ def solve_exact(
     s = np.empty((T, J))
     S = np.empty((T, J))
     var_levels = sigma2[:, None] + p.sd_consumption**2 * np.arange(J)[None, :]
-    floors = risk.z_min(p, max_risk, var_levels) if max_risk is not None else np.full((T, J), -math.inf)
+    # Per-step data of the way home; all zeros (and i100, K) for the paper's model.
+    if way_home is not None and way_home.steps != T:
+        raise ValueError(f"way_home covers {way_home.steps} steps, the model's horizon is {T}")
+    ret_mean = way_home.ret_mean if way_home is not None else np.zeros(T + 1)
+    ret_var = way_home.ret_var if way_home is not None else np.zeros(T + 1)
+    caps = FULL - ret_mean[:T]
+    i_caps = np.searchsorted(grid, caps + 1e-9) - 1 if way_home is not None else np.full(T, i100)
+    fixed = p.fixed_cost + 2.0 * p.unit_cost * ret_mean[:T]
+    floors = (risk.z_min(p, max_risk, var_levels, ret_mean=ret_mean[1:, None], ret_var=ret_var[1:, None],
+                         cap=caps[:, None])
+              if max_risk is not None else np.full((T, J), -math.inf))
     ok = np.empty(T, dtype=bool)
     values = np.empty((T + 1, grid.size)) if keep_arrays else None
     gs = np.empty((T, grid.size)) if keep_arrays else None
@@ -290,8 +321,8 @@ def solve_exact(
             q = float(belief.transition_variance(p, var))
             w_next = expected_next(grid, dx, nxt, p.unit_cost, q) if nxt is not None else np.zeros(grid.size)
             price = risk_price * p.discount ** (-t) if risk_price else 0.0
-            g = _cost_to_go(p, grid, var, w_next, immediate, price)
-            d = _decide(p, grid, g, i100, float(floors[t, j]))
+            g = _cost_to_go(p, grid, var, w_next, immediate, price, float(ret_mean[t + 1]), float(ret_var[t + 1]))
+            d = _decide(p, grid, g, int(i_caps[t]), float(floors[t, j]), float(fixed[t]), float(caps[t]))
             s[t, j], S[t, j] = d.s, d.S
             if j == 0:
                 ok[t] = d.structure_ok
@@ -315,6 +346,9 @@ def solve_exact(
     if risk_price:
         info["risk_price"] = float(risk_price)
         method += f" risk_price={risk_price:g}"
+    if way_home is not None:
+        info["way_home"] = way_home
+        method += " way-home"
     return Solution(
         params=p,
         method=method,
