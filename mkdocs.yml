@@ -59,6 +59,7 @@ nav:
       - The belief: concepts/belief.md
       - The (s, S) policy: concepts/policy.md
       - Risk: concepts/risk.md
+      - The way home: concepts/way_home.md
   - Tutorials:
       - tutorials/index.md
       - Simulate a swarm: tutorials/simulate-swarm.md
@@ -95,6 +96,7 @@ nav:
       - Paper comparison: results/paper_comparison.md
       - Table 2: results/table2.md
       - Safety frontier: results/safety_frontier.md
+      - The way home: results/way_home.md
       - Shared charging pads: results/pads.md
       - Scaling: results/scaling.md
       - DDPG benchmarks: results/ddpg_benchmarks.md

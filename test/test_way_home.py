@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -208,3 +209,43 @@ def test_failsafe_thresholds_follow_their_rules():
     rule = ReturnRule.dji(P, wh, V)
     a = rule.act(3, np.array([50.0, 50.0]), np.array([1.0, 1.0]), np.array([rule.threshold[3] - 0.1, np.nan]))
     np.testing.assert_allclose(a, [50.0, 0.0])  # below: charge to full; a missed reading triggers nothing
+
+
+def test_experiment_way_home_quick_writes_table_plot_and_verdict(tmp_path, capsys):
+    from drone_energy.cli import main
+    from drone_energy.experiments import way_home as exp
+
+    assert main(["experiment", "way-home", "--quick", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "way_home.csv")))
+    per_mission = 2 + 3 + 1 + len(exp.QUICK["eps"])
+    assert len(rows) == len(exp.SHAPES) * per_mission
+    assert {r["mission"] for r in rows} == {s.name for s in exp.SHAPES}
+    md = (tmp_path / "way_home.md").read_text()
+    assert "Made by `drone-energy experiment way-home --quick --seed 2026`" in md
+    assert md.count("dominated") >= len(exp.SHAPES) * 5  # one verdict per (failsafe or blind rule, mission)
+    assert (tmp_path / "way_home.png").stat().st_size > 10_000
+    assert "way-home eps 0.001" in capsys.readouterr().out  # progress and the table on stdout
+    blind = [r for r in rows if r["family"] == "blind"]
+    ours = [r for r in rows if r["policy"] == "way-home eps 0.001"]
+    assert min(float(r["p_mission_critical"]) for r in blind) > max(float(r["p_mission_critical"]) for r in ours)
+
+
+def test_solve_mission_cli_json_and_errors(tmp_path, capsys):
+    from drone_energy.cli import main
+
+    rows = [(0, 1, 0, 16, 0, 0, 0, 0, *HOME, 488, 1), (1, 0, 3, 16, 0, 0, 0, 0, HOME[0], EAST_500, 20, 1),
+            (2, 0, 3, 20, 0, 0, 0, 0, 0, 0, 0, 1)]
+    path = _wpl(tmp_path, rows)
+    assert main(["solve", "--mission", str(path), "--max-risk", "1e-3", "--json", "--episodes", "200"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["steps"] == len(doc["thresholds"]) == len(doc["distance_m"]) == 13  # 100 s out, 50 s back
+    assert doc["distance_m"][0] == 0.0 and max(doc["distance_m"]) == pytest.approx(480.0, abs=1.0)
+    assert all(row["S"] <= 100 - r + 1e-9 for row, r in zip(doc["thresholds"], doc["return_energy"], strict=True))
+    assert doc["monte_carlo"]["worst_step_risk"] <= 1e-3 + 3 * math.sqrt(1e-3 / 200) + 1 / 200
+    for args, needle in ((["--mission", str(tmp_path / "none.plan")], "cannot read"),
+                         (["--mission", str(path), "--out", str(tmp_path / "t.json")], "--out cannot"),
+                         (["--mission", str(path), "--return-speed", "0"], "return_speed"),
+                         (["--steps", "5"], "--steps needs --mission")):
+        assert main(["solve", *args]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and len(err.strip().splitlines()) == 1

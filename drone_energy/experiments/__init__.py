@@ -7,4 +7,5 @@ EXPERIMENT_MODULES = [
     "drone_energy.experiments.scaling",
     "drone_energy.experiments.pads",
     "drone_energy.experiments.safety_frontier",
+    "drone_energy.experiments.way_home",
 ]
