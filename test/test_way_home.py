@@ -249,3 +249,36 @@ def test_solve_mission_cli_json_and_errors(tmp_path, capsys):
         assert main(["solve", *args]) == 2
         err = capsys.readouterr().err
         assert needle in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_mission_tables_are_s_S_rules_within_the_cap(name):
+    wh = mission(name)
+    for eps in (None, 1e-2):
+        sol = solve_exact(P, miss_levels=0, max_risk=eps, way_home=wh)
+        assert sol.structure_ok.all(), (name, eps)
+        assert (sol.S[:, 0] <= 100.0 - wh.ret_mean[:-1] + 1e-12).all()
+
+
+def test_way_home_table_commands_the_pack_level_at_the_pad():
+    """A charge's command a leaves the pad at mean + a: post-decision mean + R(d_t), at least the floor with the
+    legs' variance; no charge at or above both s_t and the floor at the actual variance."""
+    wh = mission("out-and-back")
+    eps = 1e-3
+    rule = WayHomeTable.solve(P, wh, eps, miss_levels=0)
+    t = int(np.argmax(wh.distance[:-1]))
+    var = float(belief.nominal_variances(P)[t])
+    s, S = rule.table.thresholds_one(t, var)
+    floor_c = float(wh.floor(P, eps, t, var, charging=True))
+    low = np.array([s - 1.0])
+    a = rule.act(t, low, np.array([var]))
+    post = low + a - wh.ret_mean[t]
+    assert post[0] == pytest.approx(min(max(S, floor_c), 100.0 - wh.ret_mean[t]))
+    assert floor_c > float(wh.floor(P, eps, t, var))  # the legs' spread raises the floor of a charge
+    high = np.array([max(s, float(wh.floor(P, eps, t, 4 * var))) + 0.5])
+    assert rule.act(t, high, np.array([var]))[0] == 0.0
+    # a belief much less certain than the nominal one meets the floor at its own variance: it charges
+    at_floor = np.array([float(wh.floor(P, eps, t, var)) + 0.01])
+    assert at_floor[0] >= s  # at eps 1e-3 the floor is what sets s_t here
+    assert rule.act(t, at_floor, np.array([var]))[0] == 0.0
+    assert rule.act(t, at_floor, np.array([var + 5.0]))[0] > 0.0
