@@ -282,3 +282,15 @@ def test_way_home_table_commands_the_pack_level_at_the_pad():
     assert at_floor[0] >= s  # at eps 1e-3 the floor is what sets s_t here
     assert rule.act(t, at_floor, np.array([var]))[0] == 0.0
     assert rule.act(t, at_floor, np.array([var + 5.0]))[0] > 0.0
+
+
+def test_example_plan_is_the_square_patrol():
+    """docs/examples/square_patrol.plan is the experiment's square patrol (2 laps, then RTL) at the PX4 SITL home."""
+    from pathlib import Path
+
+    plan = mission_plan.load(Path(__file__).resolve().parent.parent / "docs/examples/square_patrol.plan", V)
+    shape = mission_plan.square_patrol(laps=2)
+    n = shape.steps(V)
+    # up to the last step that starts within the patrol (the plan then flies its RTL)
+    np.testing.assert_allclose(plan.distances(V, n)[:n], shape.distances(V, n)[:n], atol=0.05)
+    assert plan.distances(V)[-1] == pytest.approx(0.0, abs=1e-6)  # RTL: it ends at home
