@@ -63,6 +63,10 @@ def summary() -> str:
     base, one = _row(frontier, policy="unconstrained optimum"), _row(frontier, policy="max-risk 0.01")
     pads = [r for r in read_csv("pads.csv") if (r["drones"], r["pads"], r["rate"]) == ("4", "2", "5.0")]
     blind, field = _row(pads, policy="a"), _row(pads, policy="b")
+    home = [r for r in read_csv("way_home.csv") if r["mission"] == "square patrol"]
+    px4 = _row(home, policy="PX4 flight-time failsafe (1.1x + 100 s)")
+    ours1, ours3 = _row(home, policy="way-home eps 0.1"), _row(home, policy="way-home eps 0.001")
+    blind_t = _row(home, policy="paper table (distance-blind)")
     large = table_rows(section("scaling.md", "<!-- scale:begin", "<!-- scale:end -->"))
     top = max(large, key=lambda r: int(r["N"]))
     per = top["drones/process (processes)"].split()[0]
@@ -80,6 +84,11 @@ def summary() -> str:
   {float(base['exact_critical_per_mission']):.2f} to {float(one['exact_critical_per_mission']):.2f}; the
   [safety frontier](safety_frontier.md) puts every policy family (constrained tables, risk budgets,
   Lagrangian prices, static rules, failsafes, DDPG actors) on one cost-risk plot.
+* With the way home ([the model](../concepts/way_home.md)), on the square patrol PX4's flight-time failsafe
+  costs {float(px4['cost']):.1f} at P(critical event in the mission) {float(px4['p_mission_critical']):.3f}, ours
+  {float(ours1['cost']):.1f} at {float(ours1['p_mission_critical']):.3f} (eps 0.1) or {float(ours3['cost']):.1f} at
+  {float(ours3['p_mission_critical']):.3f} (eps 1e-3); the distance-blind paper table has a critical event in
+  {100 * float(blind_t['p_mission_critical']):.0f} % of the missions. [The way home](way_home.md).
 * With pads shared and charging that takes time, a table that knows the queue (mean-field) beats the
   queue-blind one by more as the load grows (at 4 drones, 2 pads, 5 % per step: {float(field['cost']):.1f} against
   {float(blind['cost']):.1f} per drone, {float(field['critical']):.2f} critical events against {float(blind['critical']):.2f});
@@ -88,7 +97,7 @@ def summary() -> str:
   process: {float(top['wall (s)']):.0f} s wall on 2 shared cores, {every}); [Scaling](scaling.md) has wall
   time, CPU and memory per size.
 
-(From results/paper_comparison.csv, shipped_actors.json, safety_frontier.csv, pads.csv and the
+(From results/paper_comparison.csv, shipped_actors.json, safety_frontier.csv, way_home.csv, pads.csv and the
 200-1,000-drone section of scaling.md, read at every docs build.)
 """
 
