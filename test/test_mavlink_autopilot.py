@@ -8,7 +8,14 @@ from __future__ import annotations
 
 import math
 
-from mavlink_harness import SHORT, bridge_args, emulators_fixture, free_port, probe_fixture  # noqa: F401 (fixtures)
+from mavlink_harness import (  # noqa: F401 (fixtures)
+    SHORT,
+    bridge_args,
+    emulators_fixture,
+    free_port,
+    probe_fixture,
+    start_bridge,
+)
 from std_srvs.srv import SetBool, Trigger
 
 from msg_adapters.mavlink_wire import mavlink2
@@ -17,11 +24,7 @@ EMULATOR_DEFAULTS = {**SHORT, "step_period": 100.0}
 RTL, RESET, ARM = mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink2.MAV_CMD_BATTERY_RESET, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
 
 
-def start(procs, probe, wait_until, connection: str, **params):
-    proc = procs.start(bridge_args(probe.ns, connection, **params))
-    wait_until(lambda: any(m.present for m in probe.battery), timeout=20, what="telemetry")
-    wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
-    return proc
+start = start_bridge
 
 
 def test_finding1_the_autopilots_critical_failsafe_wins(procs, probe, emulators, wait_until):
@@ -106,7 +109,12 @@ def test_finding3_resume_waits_for_pre_arm_and_goes_on_at_the_interrupted_item(p
     assert snap["mission_sets"][-1][1] == interrupted and snap["mode"] == "AUTO" and snap["airborne"]
     assert snap["mission_seq"] >= interrupted
     texts = [t for _, t in emu.events if t.startswith("STATUSTEXT Mission")]
-    assert f"STATUSTEXT Mission: {interrupted} WP" in texts[-1] or texts[-1].endswith(" WP")
+    # After the landing (disarm resets ArduCopter's mission) the mission goes on at the interrupted
+    # item and then item by item: the first text after it is that item, the rest follow in order.
+    landed = max(i for i, (_, t) in enumerate(emu.events) if t == "landed and disarmed")
+    resumed = [t for _, t in emu.events[landed:] if t.startswith("STATUSTEXT Mission")]
+    assert resumed, "no mission item after the resume"
+    assert resumed == [f"STATUSTEXT Mission: {k} WP" for k in range(interrupted, interrupted + len(resumed))]
     assert "STATUSTEXT Mission: 1 Takeoff" not in texts  # the mission did not start over
 
 
