@@ -8,7 +8,9 @@ from drone_energy.experiments.scaling import MULTIHOST_MARKERS, replace_marked
 
 def test_scaling_writes_table_and_plot(tmp_path, capsys):
     # The multi-host section (bench/bench_multihost.py) outlives a rewrite; the rest is replaced.
-    (tmp_path / "scaling.md").write_text(replace_marked("old table\n", MULTIHOST_MARKERS, "multi-host rows"))
+    # So does any other section a command wrote (a note on a bench run).
+    note = "<!-- scale-rerun:begin (bench/bench_swarm_scale.py --sizes 1000) -->\na re-run\n<!-- scale-rerun:end -->\n"
+    (tmp_path / "scaling.md").write_text(replace_marked("old table\n" + note, MULTIHOST_MARKERS, "multi-host rows"))
     code = main(["experiment", "scaling", "--sizes", "1", "--grouped", "2:2", "--steps", "5", "--no-record",
                  "--out", str(tmp_path)])
     assert code == 0, capsys.readouterr().out[-2000:]
@@ -31,5 +33,6 @@ def test_scaling_writes_table_and_plot(tmp_path, capsys):
                                     "| 10 | 1,246.8 | 236.1 | 2,361.0 |", "| 20 | 1,254.3 | 236.4 | 4,728.0 |",
                                     "| 50 | 1,268.9 | 236.8 | 11,840.0 |"]
     assert "old table" not in md and f"{MULTIHOST_MARKERS[0]}\nmulti-host rows\n{MULTIHOST_MARKERS[1]}" in md
+    assert md.count(note) == 1 and md.index(note) < md.index(MULTIHOST_MARKERS[0])  # kept, in its place
     assert replace_marked(md, MULTIHOST_MARKERS, "new rows").count("multi-host rows") == 0
     assert (tmp_path / "scaling.png").stat().st_size > 20_000

@@ -14,6 +14,7 @@ import argparse
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 import tempfile
@@ -42,12 +43,13 @@ def replace_marked(text: str, markers: tuple[str, str], section: str) -> str:
     return text.rstrip("\n") + "\n\n" + block
 
 
-def marked(text: str, markers: tuple[str, str]) -> str:
-    """The part of `text` between `markers` (inclusive, with a newline), or ''."""
-    begin, end = markers
-    if begin not in text or end not in text.split(begin, 1)[1]:
-        return ""
-    return begin + text.split(begin, 1)[1].split(end, 1)[0] + end + "\n"
+#: Any section a command wrote into results/scaling.md: `<!-- NAME:begin (COMMAND) -->` .. `<!-- NAME:end -->`.
+SECTION = re.compile(r"^<!-- ([a-z-]+):begin \(.+\) -->\n.*?^<!-- \1:end -->\n?", re.M | re.S)
+
+
+def marked_sections(text: str) -> list[str]:
+    """Every marked section of `text` (each ending with a newline), in order: what a rewrite keeps."""
+    return [m.group(0).rstrip("\n") + "\n" for m in SECTION.finditer(text)]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -119,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         w.writerows(rows)
     _plot(rows, out / "scaling.png")
     old = (out / "scaling.md").read_text() if (out / "scaling.md").exists() else ""
-    kept = "\n".join(m for m in (marked(old, SCALE_MARKERS), marked(old, MULTIHOST_MARKERS)) if m)
+    kept = "\n".join(marked_sections(old))  # the benches' sections (and notes on their runs) outlive a rewrite
     (out / "scaling.md").write_text(_markdown(args, rows, failed) + (f"\n{kept}" if kept else ""))
     print((out / "scaling.md").read_text())
     return 1 if failed else 0
