@@ -71,9 +71,11 @@ def test_recharge_cycle_with_faults_over_udp(procs, probe, emulators, wait_until
     wait_until(lambda: probe.cmd.get_subscription_count() > 0, what="bridge subscribed")
     seen = len(probe.battery)
     probe.command_until(40.0, lambda: emu.commands_of(mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH))
-    with probe.lock:  # the readings from just before the request until the cycle began (its RTL)
-        around = {round(m.percentage * 100) for m in probe.battery[max(0, seen - 1):] if math.isfinite(m.percentage)}
     wait_until(lambda: "RETURNING" in probe.states, what="RETURNING")
+    # the readings from just before the request until the bridge said RETURNING (the one it took, which
+    # it published before the cycle began, has reached the probe by then, even on a loaded machine)
+    with probe.lock:
+        around = {round(m.percentage * 100) for m in probe.battery[max(0, seen - 1):] if math.isfinite(m.percentage)}
     for _ in range(5):
         probe.send(25.0)  # a cycle in progress is never restarted
     wait_until(lambda: probe.states[-1] == "IDLE" and "RESUMING" in probe.states, timeout=30, what="cycle end")

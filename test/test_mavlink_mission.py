@@ -109,11 +109,11 @@ def test_belief_node_decides_and_the_emulator_executes_through_faults(procs, wai
     # when it arrived (BATTERY_RESET carries it rounded to 0.01, as a float32 param: within 1e-5 below
     # 100). The true level is no yardstick (gauge noise sd 2 % per message: about 10 points at 4 sd
     # with rounding and drain); the readings are: whole percents on the wire, so the target is exact
-    # for one of the last readings the probe heard before the command (4 of them: the bridge may have
-    # heard one more than the probe by then).
+    # for one of the readings the probe heard around the command (from 2 s before to 1 s after: the
+    # bridge may take a reading that arrives after the command's publication, and the probe hears
+    # each topic with its own delay on a loaded machine; the value, not the time, is what is tight).
     def targets(arrival: float, add: float) -> set[float]:
-        before = [r for t, r in heard if t <= arrival + 0.05][-4:]
-        return {round(min(100.0, r + add), 2) for r in before}
+        return {round(min(100.0, r + add), 2) for t, r in heard if arrival - 2.0 <= t <= arrival + 1.0}
 
     for _, percent in resets:
         assert any(abs(percent - t) < 1e-5 for at, add in positive for t in targets(at, add)), (percent, resets)
