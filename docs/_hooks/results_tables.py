@@ -144,6 +144,12 @@ def swarm_modes() -> str:
             + section("swarm_modes.md", "<!-- swarm-modes:begin", "<!-- swarm-modes:end -->") + "\n")
 
 
+def core_bench() -> str:
+    """The table of results/bench_core.md (bench/bench_core.py)."""
+    lines = [ln for ln in (RESULTS / "bench_core.md").read_text().splitlines() if ln.startswith("|")]
+    return f"From `results/bench_core.md`, made by `{_made_by('bench_core.md')}`:\n\n" + "\n".join(lines) + "\n"
+
+
 #: Rows of docs/guide/safety.md's table: (label, policy in safety_frontier.csv).
 SAFETY_ROWS = (("unconstrained optimum", "unconstrained optimum"),
                ("`--risk-budget 1`", "budget 1 (lambda 1.23, 13 solves)"),
@@ -165,4 +171,4 @@ def safety_table() -> str:
 
 #: `<!-- generated: NAME -->` -> function giving the Markdown (merged with docgen.SNIPPETS by hooks.py).
 SNIPPETS = {"results-summary": summary, "scaling-summary": scaling_summary, "ddpg-summary": ddpg_summary,
-            "swarm-modes": swarm_modes, "safety-table": safety_table}
+            "swarm-modes": swarm_modes, "safety-table": safety_table, "core-bench": core_bench}
