@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parents[2] / "results"
@@ -31,11 +32,21 @@ def section(name: str, begin: str, end: str) -> str:
     return text.split(begin, 1)[1].split("\n", 1)[1].split(end, 1)[0].strip("\n")
 
 
+def tables(markdown: str) -> list[list[dict[str, str]]]:
+    """Every Markdown table in `markdown`, each as dicts (header -> cell text)."""
+    out, block = [], []
+    for ln in markdown.splitlines() + [""]:
+        if ln.startswith("|"):
+            block.append([c.strip() for c in ln.strip().strip("|").split("|")])
+        elif block:
+            out.append([dict(zip(block[0], row, strict=True)) for row in block[2:]])
+            block = []
+    return out
+
+
 def table_rows(markdown: str) -> list[dict[str, str]]:
-    """The first Markdown table in `markdown` as dicts (header -> cell text)."""
-    lines = [ln for ln in markdown.splitlines() if ln.startswith("|")]
-    cells = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in lines]
-    return [dict(zip(cells[0], row, strict=True)) for row in cells[2:]]
+    """The first Markdown table in `markdown`."""
+    return tables(markdown)[0]
 
 
 def _row(rows: list[dict[str, str]], **match: str) -> dict[str, str]:
@@ -68,6 +79,13 @@ def summary() -> str:
     per = top["drones/process (processes)"].split()[0]
     every = "every decision matching" if all(r["decisions match"] == "yes" for r in large) else \
         "NOT every decision matching (see the table)"
+    hosts = section("scaling.md", "<!-- multihost:begin", "<!-- multihost:end -->")
+    command = re.search(r"`(bench/bench_multihost\.py [^`]+)`", hosts).group(1)
+    flags = dict(re.findall(r"--([a-z-]+) (\S+)", command))
+    runs = [r for t in tables(hosts) for r in t]
+    n_max = max(int(size.split(":")[0]) for size in flags["sizes"].split(","))
+    hosts_ok = "every decision still matches offline" if all(r["decisions match"] == "yes" for r in runs) else \
+        "NOT every decision matches offline (see the tables)"
     return f"""* The exact optimum of the stated model is **E V_0 = {float(exact['model_value']):.2f}** with `(s_t, S_t)`
   about **({s0}, {S0})** at `t = 0`, not the paper's 235 and (28, 85); the paper's cost figures are close
   to our *undiscounted* 50-step cost ({float(exact['undiscounted_cost']):.0f}).
@@ -87,9 +105,12 @@ def summary() -> str:
 * A swarm mission over ROS matches the offline evaluator bit for bit up to {int(top['N']):,} drones ({per} per
   process: {float(top['wall (s)']):.0f} s wall on 2 shared cores, {every}); [Scaling](scaling.md) has wall
   time, CPU and memory per size.
+* One swarm over {flags['hosts']} simulated hosts (network namespaces, UDP over veths), up to {n_max} drones, with a
+  drone host's radio cut for {flags['down-seconds']} s or {flags['loss']} % of its packets lost: {hosts_ok};
+  [Scaling](scaling.md), section "One swarm over several hosts", and the [guide](../guide/multihost.md).
 
 (From results/paper_comparison.csv, shipped_actors.json, safety_frontier.csv, pads.csv and the
-200-1,000-drone section of scaling.md, read at every docs build.)
+200-1,000-drone and multi-host sections of scaling.md, read at every docs build.)
 """
 
 
