@@ -2,7 +2,7 @@
 cycle mid-mission, and PX4's own battery failsafe.
 
     PX4_SITL=/path/to/build/px4_sitl_default/bin/px4 .venv/bin/python scripts/sitl_check_px4.py \\
-        [--failsafe | --pilot | --link-cut] [--ulog-dir DIR]
+        [--failsafe | --pilot | --link-cut | --restart] [--ulog-dir DIR]
 
 Skipped (exit 0) when PX4_SITL does not name a px4 binary. It starts PX4 in a scratch directory
 (`PX4_SIM_MODEL=sihsim_quadx px4 -d -w <dir> <build>/etc`), the bridge on PX4's onboard link
@@ -20,6 +20,9 @@ that the bridge sends nothing and reports the failsafe.
 
 --pilot starts a cycle and, once PX4 flies the bridge's RTL, switches to LOITER (Hold) from the ground
 station: the bridge must stop its cycle, send nothing more and refuse new requests.
+
+--restart starts a cycle and, during the return, restarts PX4 (SIGTERM, then the same command): a
+reboot is never a landing, so the bridge must hold (HELD) and send nothing until an operator decides.
 
 --link-cut starts a cycle and, during the return, cuts the bridge's link for 8 s (SIGSTOP of the bridge:
 its socket goes silent both ways), then lets it go on: the cycle must still complete and resume.
@@ -47,6 +50,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from mavlink_harness import Probe, bridge_args  # noqa: E402
 from sitl_check import Gcs, Timeline, offset, pilot_override, print_cycle_log, session, watcher  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
 
 from drone_energy.supervisor import Supervisor  # noqa: E402
 from msg_adapters.mavlink_wire import mavlink2  # noqa: E402
@@ -94,8 +98,17 @@ def fly(gcs: Gcs, tl: Timeline, square_m: float) -> None:
 def start_px4(sup: Supervisor, binary: Path, work: Path, tl: Timeline) -> None:
     etc = binary.resolve().parent.parent / "etc"
     env = dict(os.environ, PX4_SIM_MODEL="sihsim_quadx")
-    sup.start("px4", [str(binary), "-d", "-w", str(work), str(etc)], cwd=str(work), env=env)
+    # SIH runs the vehicle's physics in PX4's own threads, in real time: starved of CPU on a loaded machine it
+    # was seen to take off and hover at 0.5 m for minutes; a higher priority (root only) keeps it flying.
+    nice = ["nice", "-n", "-10"] if os.geteuid() == 0 else []
+    sup.start("px4", [*nice, str(binary), "-d", "-w", str(work), str(etc)], cwd=str(work), env=env)
     tl.add("check", f"PX4 SITL started in {work}")
+
+
+def restart_px4(sup: Supervisor, binary: Path, work: Path, tl: Timeline) -> None:
+    sup.stop(sup.get("px4"), signal.SIGTERM)
+    tl.add("check", "PX4 stopped (SIGTERM) mid-return")
+    start_px4(sup, binary, work, tl)
 
 
 def main() -> int:
@@ -103,6 +116,7 @@ def main() -> int:
     ap.add_argument("--failsafe", action="store_true", help="check PX4's own battery failsafe instead")
     ap.add_argument("--pilot", action="store_true", help="check a ground station's mode change during the return")
     ap.add_argument("--link-cut", action="store_true", help="cut the bridge's link for 8 s during the return")
+    ap.add_argument("--restart", action="store_true", help="restart PX4 during the return")
     ap.add_argument("--at-item", type=int, default=3, help="mission item at which recharge_cmd is published")
     ap.add_argument("--square", type=float, default=120.0, help="m, the side of the mission's square")
     ap.add_argument("--sim-bat-drain", type=float, default=600.0, help="SIM_BAT_DRAIN, s for 100 %% of the pack")
@@ -126,7 +140,9 @@ def main() -> int:
         tl.add("check", f"SIM_BAT_DRAIN {args.sim_bat_drain:.0f} s")
         watch = watcher(probe, tl)
         deadline = time.monotonic() + args.timeout
-        check = check_failsafe if args.failsafe else check_pilot if args.pilot else check_cycle
+        args.restart_px4 = lambda: restart_px4(sup, binary, work, tl)
+        check = (check_failsafe if args.failsafe else check_pilot if args.pilot else
+                 check_restart if args.restart else check_cycle)
         ok = check(gcs, probe, tl, watch, args, deadline, bridge)
         print_cycle_log(bridge.log_path, extra=("TEMPORARILY", "autopilot:", "link", "SET_MESSAGE_INTERVAL"))
         d = probe.diag()
@@ -241,6 +257,28 @@ def check_failsafe(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: 
 def check_pilot(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: float, bridge) -> bool:
     start_cycle(gcs, probe, tl, args)
     return pilot_override(gcs, probe, tl, watch, LOITER)
+
+
+def check_restart(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: float, bridge) -> bool:
+    """PX4 restarts during the bridge's return (SIH boots again on the ground at home): a reboot is never a
+    landing, so the bridge holds for an operator decision and sends nothing; the decision "abort" ends it."""
+    start_cycle(gcs, probe, tl, args)
+    gcs.wait(lambda m: gcs.mode == "RTL" and (watch() or True) and probe.states[-1] == "LANDING", 60, "the return")
+    gcs.idle(5.0)
+    args.restart_px4()
+    gcs.wait(lambda m: (watch() or True) and probe.diag().get("cycle_state") == "HELD", 120, "HELD after the restart")
+    sent = int(probe.diag().get("commands_sent", 0))
+    gcs.idle(15.0)
+    watch()
+    d = probe.diag()
+    tl.add("check", f"bridge: {d.get('_message')}; reboots {d.get('autopilot_reboots')}, commands sent since HELD "
+                    f"{int(d.get('commands_sent', 0)) - sent}")
+    ok = (d.get("cycle_state") == "HELD" and int(d.get("autopilot_reboots", 0)) >= 1
+          and int(d.get("commands_sent", 0)) == sent and "rebooted" in d.get("_message", ""))
+    response = probe.call(SetBool, "charge_site_decision", SetBool.Request(data=False))
+    gcs.wait(lambda m: (watch() or True) and "aborted" in probe.diag().get("last_outcome", ""), 30, "the abort")
+    tl.add("check", f"operator decision abort: {response.message}; last outcome {probe.diag().get('last_outcome')}")
+    return ok and response.success
 
 
 if __name__ == "__main__":

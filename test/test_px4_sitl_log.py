@@ -3,7 +3,7 @@
 test/data/px4_sitl_drain300.ulg is the log of `scripts/sitl_check_px4.py --failsafe --sim-bat-drain 300`
 (SIH quadrotor; SIM_BAT_DRAIN 300 s for 100 %, SIM_BAT_MIN_PCT 0, BAT1_V_LOAD_DROP 0, PX4's battery
 failsafe RTL at BAT_CRIT_THR 0.20), cut by pyulog to battery_status and vehicle_status (the full log is
-73 MB): one arming, from the arming (36 s into the run) to the landing (313 s), battery_status at 5 Hz. The simulated pack loses
+73 MB): from boot (3 s into the run) to the landing (313 s), battery_status at 5 Hz. The simulated pack loses
 100 % / 300 s = 1/3 % a second while armed, so a 6 s step consumes 2 % points.
 """
 
