@@ -66,7 +66,8 @@
     resume: none
     # mode set before arming to resume (PX4: LOITER)
     resume_mode: GUIDED
-    # m, NAV_TAKEOFF param7
+    # m above home to take off to (NAV_TAKEOFF param7; PX4 reads it above mean sea level, so vehicle px4 sends
+    # home's AMSL altitude from HOME_POSITION plus this)
     takeoff_altitude: 10.0
     # mode set after takeoff (e.g. AUTO to go on with the mission); empty: none
     after_takeoff_mode: ''

@@ -98,9 +98,10 @@ def fly(gcs: Gcs, tl: Timeline, square_m: float) -> None:
 def start_px4(sup: Supervisor, binary: Path, work: Path, tl: Timeline) -> None:
     etc = binary.resolve().parent.parent / "etc"
     env = dict(os.environ, PX4_SIM_MODEL="sihsim_quadx")
-    # SIH runs the vehicle's physics in PX4's own threads, in real time: starved of CPU on a loaded machine it
-    # was seen to take off and hover at 0.5 m for minutes; a higher priority (root only) keeps it flying.
-    nice = ["nice", "-n", "-10"] if os.geteuid() == 0 else []
+    # SIH runs the vehicle's physics in PX4's own threads, in real time: on a loaded machine (load 8-12 on 2
+    # cores) it was seen to take off and hover at 0.5 m for minutes, also at nice -10; round-robin real-time
+    # scheduling (root only; PX4 sleeps between its loops, about 15 % of a core) keeps it flying.
+    nice = ["chrt", "-r", "1"] if os.geteuid() == 0 else []
     sup.start("px4", [*nice, str(binary), "-d", "-w", str(work), str(etc)], cwd=str(work), env=env)
     tl.add("check", f"PX4 SITL started in {work}")
 

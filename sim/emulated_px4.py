@@ -1,6 +1,6 @@
 """The emulator's PX4 personality: what a real PX4 v1.15.2 SITL (SIH quadrotor) did, measured here.
 
-Each point is a measurement (shared field notes, "PX4 SITL"; docs/guide/mavlink.md), not PX4's
+Each point is a measurement (docs/guide/mavlink.md, "ArduPilot SITL and PX4 SITL"), not PX4's
 documentation; everything else is the ArduCopter behaviour of sim/emulated_copter.py:
 
 * HEARTBEAT autopilot MAV_AUTOPILOT_PX4, custom_mode = main << 16 | sub << 24 and the base_mode flags

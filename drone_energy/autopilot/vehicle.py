@@ -44,7 +44,7 @@ OWN_MODES = {
     (PX4, "takeoff"): ("TAKEOFF", "LOITER"),
 }
 
-#: Stream refusals an autopilot is known to give, by autopilot: message name -> why (measured, shared field notes).
+#: Stream refusals an autopilot is known to give, by autopilot: message name -> why (measured: docs/guide/mavlink.md).
 EXPECTED_STREAM_REFUSALS = {
     PX4: {"MISSION_CURRENT": "PX4 v1.15 streams MISSION_CURRENT at 1 Hz by itself"},
 }
