@@ -131,7 +131,8 @@ class _Decision:
 
 
 def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: float = -math.inf,
-            fixed_cost: float | None = None, cap: float = FULL) -> _Decision:
+            fixed_cost: float | None = None, cap: float = FULL, g_charge: np.ndarray | None = None,
+            floor_charge: float | None = None) -> _Decision:
     """V(x) = -c x + min(G(x), K + min_{x < y <= grid[i100]} G(y)) and the (s, S) it implies.
 
     With a floor (z_min of the chance constraint) every post-decision level y must
@@ -141,16 +142,23 @@ def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: f
     The way home: `fixed_cost` (default K) is K + 2c R(d_t), `i100` the last grid
     point at or below `cap` = 100 - R(d_t). A charge still ends above x (it buys its
     legs and more): a landing only to burn energy is ruled out (docs/concepts/way_home.md).
+    A charge's legs add their spread: `g_charge` is G of a charged step and
+    `floor_charge` (>= floor) its floor; by default those of no charge.
     """
     n = grid.size
     fixed = p.fixed_cost if fixed_cost is None else fixed_cost
+    gc = g if g_charge is None else g_charge
+    fc = floor if floor_charge is None else floor_charge
     constrained = floor > -math.inf
     if constrained:
-        g_floor = float(np.interp(floor, grid, g))
+        g_floor = float(np.interp(floor, grid, g))  # no charge, just above its floor: V's jump there
+        gc_floor = g_floor if g_charge is None and fc == floor else float(np.interp(fc, grid, gc))
         masked = np.where(grid >= floor, g, np.inf)
+        masked_c = masked if g_charge is None and fc == floor else np.where(grid >= fc, gc, np.inf)
     else:
         masked = g
-    reachable = masked[: i100 + 1]
+        masked_c = gc
+    reachable = masked_c[: i100 + 1]
     # best_after[i] = min_{i < j <= i100} G[j]
     suffix = np.minimum.accumulate(reachable[::-1])[::-1]
     best_after = np.full(n, np.inf)
@@ -158,13 +166,13 @@ def _decide(p: ModelParams, grid: np.ndarray, g: np.ndarray, i100: int, floor: f
     j_star = int(np.argmin(reachable))
     g_min = float(reachable[j_star])
     if constrained:
-        below = grid < floor
-        best_after[below] = np.minimum(best_after[below], g_floor)
-        if g_floor <= g_min:
-            S, g_min = floor, g_floor
+        below = grid < fc
+        best_after[below] = np.minimum(best_after[below], gc_floor)
+        if gc_floor <= g_min:
+            S, g_min = fc, gc_floor
         else:
             # refine on the unmasked G, then keep S feasible
-            S = max(floor, min(_refine_min(grid, g[: i100 + 1], j_star), cap))
+            S = max(fc, min(_refine_min(grid, gc[: i100 + 1], j_star), cap))
     else:
         S = min(_refine_min(grid, reachable, j_star), cap)  # the refinement may not pass the cap (no-op at 100)
     charge = fixed + best_after < masked
@@ -276,6 +284,7 @@ def solve_exact(
     max_risk: float | None = None,
     risk_price: float = 0.0,
     way_home: WayHome | None = None,
+    unmet: str = "raise",
 ) -> Solution:
     """Backward induction on the belief mean (SPEC.md section 3).
 
@@ -285,7 +294,12 @@ def solve_exact(
     lambda * alpha^-t * P(critical) (V_t is in step-t units). `way_home`: the
     planned mission's energy to get home per step (p.horizon + 1 entries), see the
     module docstring; z_min then raises where it lies above 100 - R(d_t).
+    `unmet="cap"` instead meets eps where it can: where z_min,t lies above the cap the
+    floor becomes the cap (below it a charge to the cap, the safest action, is forced),
+    and info["unmet_steps"] lists those steps (column 0).
     """
+    if unmet not in ("raise", "cap"):
+        raise ValueError(f"unmet must be 'raise' or 'cap', got {unmet!r}")
     start = time.perf_counter()
     if not (math.isfinite(risk_price) and risk_price >= 0):
         raise ValueError(f"risk_price must be a finite number >= 0, got {risk_price}")
@@ -305,9 +319,18 @@ def solve_exact(
     caps = FULL - ret_mean[:T]
     i_caps = np.searchsorted(grid, caps + 1e-9) - 1 if way_home is not None else np.full(T, i100)
     fixed = p.fixed_cost + 2.0 * p.unit_cost * ret_mean[:T]
-    floors = (risk.z_min(p, max_risk, var_levels, ret_mean=ret_mean[1:, None], ret_var=ret_var[1:, None],
-                         cap=caps[:, None])
-              if max_risk is not None else np.full((T, J), -math.inf))
+    legs_var = 2.0 * ret_var[:T]  # a charge's legs home and back: their spread joins the step's
+    if max_risk is not None:
+        ret = {"ret_mean": ret_mean[1:, None], "ret_var": ret_var[1:, None]}
+        # the charge's floor is the higher one: it is the one a charge must reach (and the one that can be unmet)
+        floors_c = risk.z_min(p, max_risk, var_levels + legs_var[:, None], **ret,
+                              cap=caps[:, None] if unmet == "raise" else math.inf)
+        floors = risk.z_min(p, max_risk, var_levels, **ret, cap=math.inf) if legs_var.any() else floors_c
+    else:
+        floors = floors_c = np.full((T, J), -math.inf)
+    unmet_steps = [int(t) for t in np.flatnonzero(floors_c[:, 0] > caps)]
+    # a no-op unless unmet="cap" (z_min raised otherwise); where unmet, no charge is allowed above the cap
+    floors, floors_c = np.minimum(floors, caps[:, None]), np.minimum(floors_c, caps[:, None])
     ok = np.empty(T, dtype=bool)
     values = np.empty((T + 1, grid.size)) if keep_arrays else None
     gs = np.empty((T, grid.size)) if keep_arrays else None
@@ -321,8 +344,17 @@ def solve_exact(
             q = float(belief.transition_variance(p, var))
             w_next = expected_next(grid, dx, nxt, p.unit_cost, q) if nxt is not None else np.zeros(grid.size)
             price = risk_price * p.discount ** (-t) if risk_price else 0.0
-            g = _cost_to_go(p, grid, var, w_next, immediate, price, float(ret_mean[t + 1]), float(ret_var[t + 1]))
-            d = _decide(p, grid, g, int(i_caps[t]), float(floors[t, j]), float(fixed[t]), float(caps[t]))
+            ret = (float(ret_mean[t + 1]), float(ret_var[t + 1]))
+            g = _cost_to_go(p, grid, var, w_next, immediate, price, *ret)
+            g_c = None
+            if legs_var[t] > 0:
+                # a charged step: the next belief mean spreads more, the margin too (V_{t+1} stays nominal)
+                var_c = var + float(legs_var[t])
+                q_c = float(belief.transition_variance(p, var_c))
+                w_c = expected_next(grid, dx, nxt, p.unit_cost, q_c) if nxt is not None else np.zeros(grid.size)
+                g_c = _cost_to_go(p, grid, var_c, w_c, immediate, price, *ret)
+            d = _decide(p, grid, g, int(i_caps[t]), float(floors[t, j]), float(fixed[t]), float(caps[t]), g_c,
+                        float(floors_c[t, j]))
             s[t, j], S[t, j] = d.s, d.S
             if j == 0:
                 ok[t] = d.structure_ok
@@ -343,6 +375,10 @@ def solve_exact(
         info["max_risk"] = float(max_risk)
         info["z_min"] = floors
         method += f" max_risk={max_risk:g}"
+        if legs_var.any():
+            info["z_min_charge"] = floors_c
+        if unmet_steps:
+            info["unmet_steps"] = unmet_steps
     if risk_price:
         info["risk_price"] = float(risk_price)
         method += f" risk_price={risk_price:g}"

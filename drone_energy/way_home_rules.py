@@ -10,7 +10,9 @@ pad at S_t and is back at S_t - R(d_t).
 * `WayHomeTable`: the mission DP's (s_t, S_t) (`solver.solve_exact(way_home=...)`),
   thresholds on the belief mean, S_t the post-decision mean (after both legs);
   under a max_risk eps the floor z_min,t is recomputed at the belief's actual
-  variance, plus the legs' variance when it charges (the DP used the nominal one).
+  variance, plus the legs' variance when it charges (the DP used the nominal one);
+  where the floor lies above what a charge reaches, the cap stands in for it (a
+  charge to full is the safest action; `solve(..., unmet="cap")`).
 * `ReturnRule`: a failsafe on the raw reading that sends the drone home to charge
   to full when the reading falls below a per-step threshold; the mission then
   goes on (the autopilots would end it there: we let them resume, so that every
@@ -52,6 +54,8 @@ class WayHomeTable:
     params: ModelParams
     eps: float | None = None
     name: str = ""
+    #: Steps where eps cannot be met (solved with unmet="cap"): a charge to full is forced there.
+    unmet_steps: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         self.name = self.name or ("way-home" if self.eps is None else f"way-home eps {self.eps:g}")
@@ -60,7 +64,9 @@ class WayHomeTable:
     def solve(cls, p: ModelParams, way_home: WayHome, eps: float | None = None, name: str = "",
               **options) -> WayHomeTable:
         sol = solve_exact(p, max_risk=eps, way_home=way_home, **options)
-        return cls(TablePolicy.from_solution(sol, name or "way-home"), way_home, p, eps, name)
+        rule = cls(TablePolicy.from_solution(sol, name or "way-home"), way_home, p, eps, name)
+        rule.unmet_steps = tuple(sol.info.get("unmet_steps", ()))
+        return rule
 
     def act(self, t, mean, var, reading=None) -> np.ndarray:
         mean = np.asarray(mean, dtype=float)
@@ -69,10 +75,11 @@ class WayHomeTable:
         s, S = self.table.thresholds(t, var)
         go = mean < s
         target = S
+        cap = wh.cap(t)
         if self.eps is not None:
-            go = go | (mean < wh.floor(self.params, self.eps, t, var))
+            go = go | (mean < np.minimum(wh.floor(self.params, self.eps, t, var), cap))
             target = np.maximum(S, wh.floor(self.params, self.eps, t, var, charging=True))
-        target = np.minimum(target, wh.cap(t))
+        target = np.minimum(target, cap)
         # post-decision mean = mean + a - R(d_t) (the pack at mean + a, minus the way back)
         return np.where(go, np.maximum(target - mean + wh.at(t), 0.0), 0.0)
 

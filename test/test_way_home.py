@@ -33,28 +33,35 @@ def mission(name: str, p: ModelParams = P) -> WayHome:
 def brute_force(p: ModelParams, wh: WayHome, eps: float | None, h: float = 0.1, lo: float = -30.0) -> float:
     """E V_0 by enumeration over (level, step): belief means on a grid of step h, every charge to every grid
     level tried, next-step means by normal-CDF cells (end cells absorb the tails). Written from the model
-    (docs/concepts/way_home.md), not from the solver: no floor or cap interpolation, no (s, S) structure."""
+    (docs/concepts/way_home.md), not from the solver: no floor or cap interpolation, no (s, S) structure.
+    A charged step adds the legs' variance 2 var_R(d_t) to the margin and to the next mean's spread."""
     x = lo + h * np.arange(int(round((100.0 - lo) / h)) + 1)
     edges = np.concatenate([[-np.inf], x[:-1] + h / 2, [np.inf]])
     T = p.horizon
     sig2 = belief.nominal_variances(p)
     v = np.zeros(x.size)
     cells: dict[float, np.ndarray] = {}  # the variance schedule settles: one cell matrix per distinct q
-    for t in range(T - 1, -1, -1):
-        r_now, r_next, rv_next = wh.ret_mean[t], wh.ret_mean[t + 1], wh.ret_var[t + 1]
-        step_var = sig2[t] + p.sd_consumption**2
+
+    def after(t: int, extra: float) -> tuple[np.ndarray, np.ndarray]:
+        """(cost after the decision at post-decision mean x, allowed by the constraint) with `extra` variance."""
+        r_next, rv_next = wh.ret_mean[t + 1], wh.ret_var[t + 1]
+        step_var = sig2[t] + p.sd_consumption**2 + extra
         q = step_var**2 / (step_var + p.sd_observation**2)
         if q not in cells:
             cells[q] = np.diff(ndtr((edges[None, :] - (x - p.mean_consumption)[:, None]) / math.sqrt(q)), axis=1)
-        cont = cells[q] @ v
-        after = expected_holding_cost(p, x - p.mean_consumption - r_next, step_var + rv_next) + p.discount * cont
+        cost = expected_holding_cost(p, x - p.mean_consumption - r_next, step_var + rv_next) + p.discount * (cells[q] @ v)
         ok = np.ones(x.size, dtype=bool)
         if eps is not None:
-            zq = -float(ndtri(eps))
-            ok = x >= p.x_safe + p.mean_consumption + r_next + zq * math.sqrt(step_var + rv_next)
-        stay = np.where(ok, after, np.inf)
-        # charge from x_i to y_j > x_i, y_j <= 100 - R(d_t): K + c (y_j - x_i + 2 R(d_t)) + after(y_j)
-        target = np.where(ok & (x <= 100.0 - r_now + 1e-9), p.unit_cost * x + after, np.inf)
+            ok = x >= p.x_safe + p.mean_consumption + r_next - ndtri(eps) * math.sqrt(step_var + rv_next)
+        return cost, ok
+
+    for t in range(T - 1, -1, -1):
+        r_now = wh.ret_mean[t]
+        stay, ok = after(t, 0.0)
+        stay = np.where(ok, stay, np.inf)
+        cost_c, ok_c = after(t, 2 * wh.ret_var[t])
+        # charge from x_i to y_j > x_i, y_j <= 100 - R(d_t): K + c (y_j - x_i + 2 R(d_t)) + cost_c(y_j)
+        target = np.where(ok_c & (x <= 100.0 - r_now + 1e-9), p.unit_cost * x + cost_c, np.inf)
         # min over j > i of target[j], every pair (as a running minimum from the top: the same enumeration)
         best = np.append(np.minimum.accumulate(target[::-1])[::-1][1:], np.inf)
         charge = p.fixed_cost + 2 * p.unit_cost * r_now - p.unit_cost * x + best
@@ -294,3 +301,21 @@ def test_example_plan_is_the_square_patrol():
     # up to the last step that starts within the patrol (the plan then flies its RTL)
     np.testing.assert_allclose(plan.distances(V, n)[:n], shape.distances(V, n)[:n], atol=0.05)
     assert plan.distances(V)[-1] == pytest.approx(0.0, abs=1e-6)  # RTL: it ends at home
+
+
+def test_unmet_eps_charges_to_the_cap_where_told_and_raises_by_default():
+    # 50 steps at home, then 10 steps out at 1500 m (R = 45 %): eps 1e-3 cannot be met out there
+    d = np.concatenate([np.zeros(41), np.full(10, 1500.0)])
+    wh = WayHome.from_distances(P, d, V)
+    with pytest.raises(risk.InfeasibleRisk, match=r"infeasible at t=4\d"):
+        solve_exact(P, miss_levels=0, max_risk=1e-3, way_home=wh)
+    sol = solve_exact(P, miss_levels=0, max_risk=1e-3, way_home=wh, unmet="cap")
+    steps = sol.info["unmet_steps"]
+    assert steps == list(range(41, 50))  # from the first step that starts out there
+    caps = 100.0 - wh.ret_mean[:-1]
+    np.testing.assert_allclose(sol.S[steps, 0], caps[steps])
+    assert (sol.info["z_min_charge"][:, 0] >= sol.info["z_min"][:, 0]).all()
+    assert sol.info["z_min_charge"][40, 0] > sol.info["z_min"][40, 0]  # the legs' spread raises a charge's floor
+    np.testing.assert_allclose(sol.info["z_min_charge"][steps, 0], caps[steps])  # unmet: the cap stands in
+    with pytest.raises(ValueError, match="unmet"):
+        solve_exact(P, miss_levels=0, max_risk=1e-3, way_home=wh, unmet="ignore")

@@ -25,3 +25,14 @@ def add_vehicle_options(parser: argparse.ArgumentParser) -> None:
 def vehicle_of(args: argparse.Namespace) -> Vehicle:
     return Vehicle(step_period=args.step_period, mission_speed=args.mission_speed, return_speed=args.return_speed,
                    descent_time=args.descent_time, rate_per_second=args.rate_per_second)
+
+
+def vehicle_flags(vehicle: Vehicle) -> str:
+    """The options that rebuild `vehicle` (only those that differ from the defaults), for a "made by" line."""
+    default = Vehicle()
+    out = ""
+    for key in ("step_period", "mission_speed", "return_speed", "descent_time", "rate_per_second"):
+        value = getattr(vehicle, key)
+        if value != getattr(default, key):
+            out += f" --{key.replace('_', '-')} {value:g}"
+    return out

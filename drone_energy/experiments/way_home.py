@@ -26,7 +26,7 @@ from pathlib import Path
 
 from drone_energy import mission_plan, way_home_eval
 from drone_energy.commands.common import add_config_option, load
-from drone_energy.commands.vehicle_options import add_vehicle_options, vehicle_of
+from drone_energy.commands.vehicle_options import add_vehicle_options, vehicle_flags, vehicle_of
 from drone_energy.evaluate import Evaluation, compare
 from drone_energy.policies import TablePolicy
 from drone_energy.solver import solve_exact
@@ -83,8 +83,10 @@ def _progress(msg: str) -> None:
     print(msg, flush=True)
 
 
-def rules(params, wh: WayHome, vehicle, eps_list, options: dict) -> list[tuple[str, object]]:
-    """(family, rule) for one mission, in the order of the table."""
+def rules(params, wh: WayHome, vehicle, eps_list, options: dict, unmet: list[str] | None = None,
+          mission: str = "") -> list[tuple[str, object]]:
+    """(family, rule) for one mission, in the order of the table. Where an eps cannot be met (a floor
+    above what a charge reaches) ours charges to full there (`solve_exact(unmet="cap")`), said in `unmet`."""
     nominal = {**options, "miss_levels": 0}  # every reading arrives in these missions: column 0 is all that acts
     paper = TablePolicy.from_solution(solve_exact(params, **nominal), "paper table (distance-blind)")
     blind = TablePolicy.from_solution(solve_exact(params, max_risk=BLIND_EPS, **nominal),
@@ -92,18 +94,30 @@ def rules(params, wh: WayHome, vehicle, eps_list, options: dict) -> list[tuple[s
     out: list[tuple[str, object]] = [("blind", paper), ("blind", blind)]
     out += [("failsafe", make(params, wh, vehicle)) for make in (ReturnRule.solo, ReturnRule.px4, ReturnRule.dji)]
     out.append(("ours", WayHomeTable.solve(params, wh, None, **nominal)))
-    out += [("ours", WayHomeTable.solve(params, wh, eps, **nominal)) for eps in eps_list]
+    for eps in eps_list:
+        rule = WayHomeTable.solve(params, wh, eps, unmet="cap", **nominal)
+        if rule.unmet_steps:
+            steps = rule.unmet_steps
+            note = (f"{mission}: eps {eps:g} cannot be met at {len(steps)} steps (t = {steps[0]}..{steps[-1]}, "
+                    f"up to {wh.distance[list(steps)].max():.0f} m out): a charge there cannot reach the floor, "
+                    "so the table charges to full")
+            rule.name += f" (unmet at {len(steps)} steps)"
+            _progress(f"  {note}")
+            if unmet is not None:
+                unmet.append(note)
+        out.append(("ours", rule))
     return out
 
 
-def collect(params, vehicle, options: dict, episodes: int, seed: int, eps_list) -> list[Point]:
+def collect(params, vehicle, options: dict, episodes: int, seed: int, eps_list,
+            unmet: list[str] | None = None) -> list[Point]:
     points: list[Point] = []
     for shape in SHAPES:
         wh = WayHome.from_distances(params, shape.distances(vehicle, params.horizon), vehicle)
         draws = way_home_eval.draw(params, wh, episodes, seed)
         _progress(f"{shape.name}: {params.horizon} steps, farthest {wh.distance.max():.0f} m "
                   f"(R = {wh.ret_mean.max():.1f} %), {episodes} missions")
-        for family, rule in rules(params, wh, vehicle, eps_list, options):
+        for family, rule in rules(params, wh, vehicle, eps_list, options, unmet, shape.name):
             ev, dist = way_home_eval.evaluate(params, wh, rule, draws)
             points.append(Point(shape.name, family, rule.name, ev, dist))
             _progress(f"  {rule.name:<42} cost {ev.mean:9.2f}  P(critical in mission) {points[-1].risk:.4g}")
@@ -150,14 +164,15 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _progress(f"way home: {episodes} missions per mission shape, seed {args.seed}")
-    points = collect(params, vehicle, options, episodes, args.seed, eps_list)
+    unmet: list[str] = []
+    points = collect(params, vehicle, options, episodes, args.seed, eps_list, unmet)
     rows = [p.row() for p in points]
     with open(out / "way_home.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     _plot(points, out / "way_home.png")
-    md = _markdown(args, params, vehicle, episodes, points, rows)
+    md = _markdown(args, params, vehicle, episodes, points, rows, unmet)
     (out / "way_home.md").write_text(md)
     print(md)
     return 0
@@ -203,7 +218,8 @@ def _plot(points: list[Point], path: Path) -> None:
     plt.close(fig)
 
 
-def _markdown(args, params, vehicle, episodes: int, points: list[Point], rows: list[dict]) -> str:
+def _markdown(args, params, vehicle, episodes: int, points: list[Point], rows: list[dict],
+              unmet: list[str]) -> str:
     head = ("| mission | family | policy | cost (SE) | P(critical in mission) (SE) | P(failure in mission) "
             "| critical / mission | worst step | charges | mean charge distance (m) |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -213,15 +229,15 @@ def _markdown(args, params, vehicle, episodes: int, points: list[Point], rows: l
                      f"| {r['critical_per_mission']} | {r['worst_step_risk']} | {r['charges_per_mission']} "
                      f"| {r['mean_charge_distance_m']} |")
     cmd = "drone-energy experiment way-home" + (" --quick" if args.quick else f" --episodes {episodes}") + \
-        f" --seed {args.seed}"
+        f" --seed {args.seed}" + vehicle_flags(vehicle) + (f" --config {args.config}" if args.config else "")
     dom = dominance(points)
     not_dom = [d for d in dom if "not dominated" in d]
     verdict = ("The planned optimum dominates every failsafe and distance-blind rule on every mission."
                if not not_dom else
                f"The planned optimum does **not** dominate {len(not_dom)} of {len(dom)} (rule, mission) pairs: "
                "see the list above.")
-    eps_pts = [p for p in points if p.family == "ours" and p.label.startswith("way-home eps")]
-    worst_ok = all(p.ev.risk()["worst_step_risk"] <= float(p.label.split()[-1])
+    eps_pts = [p for p in points if p.family == "ours" and p.label.startswith("way-home eps") and "unmet" not in p.label]
+    worst_ok = all(p.ev.risk()["worst_step_risk"] <= float(p.label.split()[2])
                    + 3 * max(p.ev.risk()["worst_step_risk_se"], 1 / episodes) for p in eps_pts)
     v = vehicle
     rate = v.rate(params)
@@ -244,7 +260,8 @@ to full and let the mission go on (the autopilots would end it; here every rule 
 mission). Distance-blind tables command what they command today (charge to S_t, then fly back).
 
 {chr(10).join(lines)}
-
+{"" if not unmet else chr(10) + "Where eps cannot be met:" + chr(10) + chr(10)
+ + chr(10).join(f"* {m}" for m in unmet) + chr(10)}
 ![frontier](way_home.png)
 
 ## Does the planned optimum dominate?
