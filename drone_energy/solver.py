@@ -17,8 +17,9 @@
   `way_home` (a `way_home.WayHome`: the energy R(d_t) to get home at every
   step of a planned mission, docs/concepts/way_home.md) makes the per-step data
   time-varying: the cost and the floor are on the margin x + a - D - R(d_{t+1}),
-  a charge pays 2c R(d_t) more (it buys the legs home and back) and reaches at
-  most 100 - R(d_t). Without it (or with R = 0)
+  a charge pays 2c R(d_t) more (it buys the legs home and back), reaches at
+  most 100 - R(d_t) and carries the legs' spread 2 var_R(d_t) (its own G and
+  floor). Without it (or with R = 0)
   every array is the paper's, bit for bit.
 * `solve_stationary`: the infinite-horizon discounted problem at the
   stationary variance, by value iteration (one (s, S) pair).

@@ -25,7 +25,7 @@ pad at S_t and is back at S_t - R(d_t).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -54,8 +54,8 @@ class WayHomeTable:
     params: ModelParams
     eps: float | None = None
     name: str = ""
-    #: Steps where eps cannot be met (solved with unmet="cap"): a charge to full is forced there.
-    unmet_steps: tuple[int, ...] = ()
+    #: The solver's info (z_min, z_min_charge, unmet_steps, ...) of the table.
+    info: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.name = self.name or ("way-home" if self.eps is None else f"way-home eps {self.eps:g}")
@@ -64,9 +64,12 @@ class WayHomeTable:
     def solve(cls, p: ModelParams, way_home: WayHome, eps: float | None = None, name: str = "",
               **options) -> WayHomeTable:
         sol = solve_exact(p, max_risk=eps, way_home=way_home, **options)
-        rule = cls(TablePolicy.from_solution(sol, name or "way-home"), way_home, p, eps, name)
-        rule.unmet_steps = tuple(sol.info.get("unmet_steps", ()))
-        return rule
+        return cls(TablePolicy.from_solution(sol, name or "way-home"), way_home, p, eps, name, sol.info)
+
+    @property
+    def unmet_steps(self) -> tuple[int, ...]:
+        """Steps where eps cannot be met (solved with unmet="cap"): a charge to full is forced there."""
+        return tuple(self.info.get("unmet_steps", ()))
 
     def act(self, t, mean, var, reading=None) -> np.ndarray:
         mean = np.asarray(mean, dtype=float)

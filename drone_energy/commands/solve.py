@@ -156,6 +156,7 @@ def _run_mission(args: argparse.Namespace, params, options: dict) -> int:
     ev, _ = way_home_eval.evaluate(params, wh, rule, way_home_eval.draw(params, wh, args.episodes, 0))
     risk = ev.risk()
     floors = table.constraint["z_min"] if table.constraint else None
+    charge_floors = rule.info.get("z_min_charge")
     rows = [{"t": t, "s": None if not math.isfinite(table.s[t, 0]) else float(table.s[t, 0]), "S": float(table.S[t, 0])}
             for t in range(steps)]
     if args.json:
@@ -167,6 +168,7 @@ def _run_mission(args: argparse.Namespace, params, options: dict) -> int:
             "return_energy": [float(v) for v in wh.ret_mean[:-1]],
             "return_variance": [float(v) for v in wh.ret_var[:-1]],
             "z_min": floors, "max_risk": args.max_risk, "model_hash": params.hash(),
+            "z_min_charge": None if charge_floors is None else [float(v) for v in charge_floors[:, 0]],
             "monte_carlo": {"episodes": args.episodes, "seed": 0, "cost": ev.mean, "cost_se": ev.stderr,
                             "p_mission_critical": risk["p_mission_critical"],
                             "p_mission_failure": risk["p_mission_failure"],
