@@ -24,8 +24,9 @@ station: the bridge must stop its cycle, send nothing more and refuse new reques
 --restart starts a cycle and, during the return, restarts PX4 (SIGTERM, then the same command): a
 reboot is never a landing, so the bridge must hold (HELD) and send nothing until an operator decides.
 
---link-cut starts a cycle and, during the return, cuts the bridge's link for 8 s (SIGSTOP of the bridge:
-its socket goes silent both ways), then lets it go on: the cycle must still complete and resume.
+--link-cut puts a UDP relay between PX4 (14540) and the bridge, starts a cycle and, during the return,
+drops every datagram both ways for 12 s (longer than the bridge's link_timeout, 5 s): the bridge must
+count a link loss, send nothing meanwhile, and still complete the cycle and resume.
 
 --sim-bat-drain S sets SIM_BAT_DRAIN (s for 100 %; default 600): the ULog files PX4 writes (one per
 arming, under <dir>/log/) are copied to --ulog-dir for `drone-energy fit`, each with a copy that holds
@@ -38,9 +39,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import select
 import shutil
 import signal
+import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -106,6 +110,43 @@ def start_px4(sup: Supervisor, binary: Path, work: Path, tl: Timeline) -> None:
     tl.add("check", f"PX4 SITL started in {work}")
 
 
+class Relay:
+    """UDP between PX4's onboard link (it sends to `port`) and the bridge (on `bridge_port`); `cut` drops all."""
+
+    def __init__(self, port: int) -> None:
+        self.px4_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.px4_side.bind(("0.0.0.0", port))
+        self.bridge_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.bridge_side.bind(("127.0.0.1", 0))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            self.bridge_port = s.getsockname()[1]
+        self.px4_addr: tuple[str, int] | None = None
+        self._cut, self.cut_at, self.dropped = False, math.inf, 0
+        threading.Thread(target=self._run, daemon=True).start()
+
+    @property
+    def cut(self) -> bool:
+        return self._cut
+
+    @cut.setter
+    def cut(self, on: bool) -> None:
+        self._cut, self.cut_at = on, time.monotonic() if on else math.inf
+
+    def _run(self) -> None:
+        socks = [self.px4_side, self.bridge_side]
+        while True:
+            for sock in select.select(socks, [], [], 0.5)[0]:
+                data, addr = sock.recvfrom(65535)
+                if self._cut:
+                    self.dropped += 1
+                elif sock is self.px4_side:
+                    self.px4_addr = addr
+                    self.bridge_side.sendto(data, ("127.0.0.1", self.bridge_port))
+                elif self.px4_addr is not None:
+                    self.px4_side.sendto(data, self.px4_addr)
+
+
 def restart_px4(sup: Supervisor, binary: Path, work: Path, tl: Timeline) -> None:
     sup.stop(sup.get("px4"), signal.SIGTERM)
     tl.add("check", "PX4 stopped (SIGTERM) mid-return")
@@ -133,7 +174,10 @@ def main() -> int:
     try:
         start_px4(sup, binary, work, tl)
         probe = Probe("/drone_px4")
-        bridge = sup.start("mavlink_bridge", bridge_args("/drone_px4", "udpin:0.0.0.0:14540", **BRIDGE))
+        relay = Relay(14540) if args.link_cut else None
+        url = f"udpin:127.0.0.1:{relay.bridge_port}" if relay else "udpin:0.0.0.0:14540"
+        args.relay = relay
+        bridge = sup.start("mavlink_bridge", bridge_args("/drone_px4", url, **BRIDGE))
         gcs = Gcs("udpin:0.0.0.0:14550", tl)
         for name, rate in (("GLOBAL_POSITION_INT", 2.0), ("BATTERY_STATUS", 1.0)):
             gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(M, f"MAVLINK_MSG_ID_{name}"), 1e6 / rate)
@@ -197,11 +241,15 @@ def check_cycle(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: flo
         watch()
         if args.link_cut and not cut and gcs.mode == "RTL" and probe.states and probe.states[-1] == "LANDING":
             cut = True
-            tl.add("check", "link cut: the bridge stopped (SIGSTOP) for 8 s during the return")
-            os.kill(bridge.popen.pid, signal.SIGSTOP)
-            gcs.idle(8.0)
-            os.kill(bridge.popen.pid, signal.SIGCONT)
-            tl.add("check", "link back: the bridge continued (SIGCONT)")
+            sent = int(probe.diag().get("commands_sent", 0))
+            tl.add("check", "link cut: the relay drops everything both ways for 12 s during the return")
+            args.relay.cut = True
+            gcs.wait(lambda m: (watch() or True) and probe.diag().get("link_state") not in ("UP", None), 20,
+                     "the bridge to see the link lost")
+            gcs.idle(12.0 - (time.monotonic() - args.relay.cut_at))
+            args.relay.cut = False
+            tl.add("check", f"link back ({args.relay.dropped} datagrams dropped); commands sent during the cut "
+                            f"{int(probe.diag().get('commands_sent', 0)) - sent}")
         done = probe.states and probe.states[-1] == "IDLE" and "RESUMING" in probe.states
         if done and resumed_at is None and gcs.mode == "MISSION" and gcs.armed:
             gcs.idle(2.5)  # MISSION_CURRENT comes at 1 Hz: the item the mission flies to
@@ -213,7 +261,8 @@ def check_cycle(gcs: Gcs, probe: Probe, tl: Timeline, watch, args, deadline: flo
             tl.add("check", f"cycle failed: {probe.diag()['last_outcome']}")
             return False
     d = probe.diag()
-    ok = resumed_at == interrupted and d.get("last_outcome") == "completed" and (cut or not args.link_cut)
+    ok = (resumed_at == interrupted and d.get("last_outcome") == "completed"
+          and (not args.link_cut or (cut and int(d.get("link_losses", 0)) >= 1)))
     tl.add("check", f"bridge recorded item {d.get('resume_seq')}; ground station saw the interruption at item "
                     f"{interrupted}, AUTO.MISSION resumed at item {resumed_at}, then item {gcs.seq}: "
                     f"{'resumed where it stopped' if ok else 'NOT resumed where it stopped'}; link losses "
