@@ -9,11 +9,14 @@ only in SYS_STATUS health; AUTO.MISSION without a mission is TEMPORARILY_REJECTE
 
 from __future__ import annotations
 
+import json
 import math
+import signal
+import socket
 import time
 
 import pytest
-from mavlink_harness import SHORT, emulators_fixture, free_port, probe_fixture  # noqa: F401 (fixtures)
+from mavlink_harness import BIN, SHORT, emulators_fixture, free_port, probe_fixture  # noqa: F401 (fixtures)
 from mavlink_harness import start_bridge as start
 
 from drone_energy.autopilot import vehicle as v
@@ -226,6 +229,21 @@ def test_emulated_px4_takes_int_frames_only_and_refills_on_disarm(px4):
     while emu.snapshot()["level"] < 98.0 and time.monotonic() < deadline:
         time.sleep(0.1)
     assert emu.snapshot()["level"] >= 98.0
+
+
+def test_emulator_command_line_speaks_px4(procs):
+    port = free_port(socket.SOCK_DGRAM)
+    emu = procs.start([str(BIN / "autopilot_emulator"), "--autopilot", "px4", "--udp", str(port), "--on-ground"])
+    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255)
+    hb = None
+    for _ in range(40):  # the emulator replies to the last sender: say hello until it answers
+        m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+        if hb is not None:
+            break
+    assert hb is not None and mv.heartbeat(hb) == v.Heartbeat(False, "LOITER", "STANDBY", v.PX4)
+    assert procs.stop(emu, signal.SIGINT) == 0
+    assert json.loads(emu.stdout.read().strip().splitlines()[-1])["mode"] == "LOITER"
 
 
 # ---------------------------------------------------------------------- the bridge against it (ROS)
