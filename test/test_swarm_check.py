@@ -14,7 +14,7 @@ from drone_energy.model import ModelParams
 from drone_energy.onboard import DroneController
 from drone_energy.policies import StaticPolicy, TablePolicy
 from drone_energy.solver import solve_exact
-from drone_energy.swarm.expected import EDGE, FREE_SHARE, REPAIR, Schedule, Timeline, Window, expect, judge
+from drone_energy.swarm.expected import EDGE, FREE_SHARE, NEIGH_HOLD, REPAIR, Schedule, Timeline, Window, expect, judge
 from drone_energy.swarm.options import SwarmOptions
 from drone_energy.swarm.report import DroneResult
 from drone_energy.swarm.verify import verify
@@ -78,32 +78,34 @@ def test_lockstep_without_faults_expects_nothing_and_flags_any_straggler_or_miss
 
 
 def test_a_link_down_fixes_every_step_but_its_edges():
-    """Host down from 105.5 to 110.5 s over steps of 1 s: steps 6..9 opened and closed inside, 5 was open
-    when it went down (heard: its reading went out at 105.001), 10 open when it came back (either way)."""
+    """Host down from 105.5 to 114.5 s over steps of 1 s: steps 6..10 opened and closed inside, their last
+    re-send more than NEIGH_HOLD before the end (a later packet may wait in the kernel's queue and be read
+    after the cut). Step 5 was open when it went down (heard: its reading went out at 105.001); 11..14 may go
+    either way; decisions may come late until REPAIR after the end."""
     tl = _timeline(20)
-    sched = Schedule(windows=[Window(frozenset({0}), 105.5, 110.5)])
+    sched = Schedule(windows=[Window(frozenset({0}), 105.5, 114.5)])
     e, other = expect("lockstep", 2, sched, tl)
-    assert e.missed_required == {6, 7, 8, 9} == e.late_required
-    assert e.missed_allowed == {6, 7, 8, 9, 10}
-    assert e.late_allowed == {5, 6, 7, 8, 9, 10, 11, 12, 13} and REPAIR == 3.5  # 13 opened 110.5 + 2.5
+    assert NEIGH_HOLD == 3.0 and REPAIR == 3.5
+    assert e.missed_required == {6, 7, 8, 9, 10} == e.late_required
+    assert e.missed_allowed == set(range(6, 15))
+    assert e.late_allowed == set(range(5, 18))  # 17 opened at 117 < 114.5 + 3.5
     assert other.missed_allowed == set() and other.late_allowed == set()  # drone 1 is on another host
-    assert judge(e, {6, 7, 8, 9}, {5, 6, 7, 8, 9}) == ({6, 7, 8, 9}, [])
-    assert judge(e, {6, 7, 8, 9, 10}, {6, 7, 8, 9, 10}) == ({6, 7, 8, 9, 10}, [])
-    model, problems = judge(e, {6, 7, 9}, {6, 7, 8, 9})  # a node that "heard" step 8 through a dead link
-    assert model == {6, 7, 8, 9} and problems == ["steps no reading could reach, reported as heard: 8"]
-    model, problems = judge(e, {3, 6, 7, 8, 9}, {6, 7, 8, 9})  # a node that dropped a good reading
-    assert model == {6, 7, 8, 9} and problems == ["predict-only steps no fault explains: 3"]
-    model, problems = judge(e, {6, 7, 8, 9}, {6, 7, 8})
-    assert problems == ["no straggler at steps the fault schedule cut off: 9"]
+    assert judge(e, {6, 7, 8, 9, 10}, {5, 6, 7, 8, 9, 10}) == ({6, 7, 8, 9, 10}, [])
+    assert judge(e, set(range(6, 15)), set(range(6, 15))) == (set(range(6, 15)), [])
+    model, problems = judge(e, {6, 7, 9, 10}, {6, 7, 8, 9, 10})  # a node that "heard" step 8 through a dead link
+    assert model == {6, 7, 8, 9, 10} and problems == ["steps no reading could reach, reported as heard: 8"]
+    model, problems = judge(e, {3, 6, 7, 8, 9, 10}, {6, 7, 8, 9, 10})  # a node that dropped a good reading
+    assert model == {6, 7, 8, 9, 10} and problems == ["predict-only steps no fault explains: 3"]
+    model, problems = judge(e, {6, 7, 8, 9, 10}, {6, 7, 8, 9})
+    assert problems == ["no straggler at steps the fault schedule cut off: 10"]
     # a reading sent within EDGE of the cut may or may not have crossed it
     tl.published[5] = 105.5 - EDGE / 2
     assert 5 in expect("lockstep", 1, sched, tl)[0].missed_allowed
-    # the cut took effect while `ip` ran (from 104.7 to 105.5 s; back between 107.5 and 110.5 s): step 5 may have
-    # missed it, only step 6 (opened and closed between 105.5 and 107.5 s) surely did
-    slow = Schedule(windows=[Window(frozenset({0}), 105.5, 110.5, down_from=104.7, up_from=107.5)])
-    tl = _timeline(20)
-    e = expect("lockstep", 1, slow, tl)[0]
-    assert e.missed_required == {6} and e.missed_allowed == {5, 6, 7, 8, 9, 10}
+    # the cut took effect while `ip` ran (from 104.7 to 105.5 s; back between 111.5 and 114.5 s): step 5 may have
+    # missed it, only steps 6 and 7 (closed before 111.5 - NEIGH_HOLD - EDGE) surely did
+    slow = Schedule(windows=[Window(frozenset({0}), 105.5, 114.5, down_from=104.7, up_from=111.5)])
+    e = expect("lockstep", 1, slow, _timeline(20))[0]
+    assert e.missed_required == {6, 7} and e.missed_allowed == set(range(5, 15))
 
 
 def test_a_lossy_link_allows_its_window_and_requires_nothing():
@@ -133,11 +135,11 @@ def test_free_mode_allows_a_few_late_steps_and_predict_only_only_where_the_plant
     _, problems = judge(e, set(), set(range(10, 16)))
     assert problems == ["stragglers no fault explains: steps 10, 11, 12, 13, 14, 15 (6 > the free-mode allowance 5)"]
     # free mode sends a step's reading once: a step opened inside an outage is missed even if it closes after it
-    # (step 12 opens at 102.4 and closes at 102.6; in lockstep a re-send after 102.55 could still reach it)
-    window = Schedule(windows=[Window(frozenset({0}), 102.05, 102.55)])
+    # and a reading held in the kernel past the cut is of use only within the watchdog's 1.5 periods (0.3 s)
+    window = Schedule(windows=[Window(frozenset({0}), 102.05, 103.05)])
     (w,) = expect("free", 1, window, tl)
-    assert w.missed_required == {11, 12} and w.missed_allowed == {10, 11, 12, 13} and w.late_required == set()
-    assert expect("lockstep", 1, window, tl)[0].missed_required == {11}
+    assert w.missed_required == {11, 12, 13} and w.missed_allowed == set(range(10, 16)) and w.late_required == set()
+    assert expect("lockstep", 1, window, tl)[0].missed_required == set()  # lockstep uses a late reading
 
 
 def test_a_drone_result_is_ok_only_with_the_expected_missed_steps():
@@ -202,9 +204,10 @@ def test_verify_fails_a_node_that_drops_readings_no_fault_explains(tmp_path, tab
     assert r.replay_match  # its decisions are its controller's on what it used: only the schedule catches it
     assert r.missed_steps == [7, 8, 9] and r.expected_missed == []
     assert r.unexpected == ["predict-only steps no fault explains: 7, 8, 9"] and not r.ok
-    # Host 1's link down from 106.5 to 109.5 s: steps 7 and 8 (opened and closed inside) reach no drone there,
-    # and the sim gets their decisions late. A drone that takes them predict-only is right; one that "heard" 8 not.
-    cut = Schedule(windows=[Window(frozenset({1}), 106.5, 109.5)])
+    # Host 1's link down from 106.5 to 112.5 s: steps 7 and 8 (opened and closed inside, long enough before the
+    # end) reach no drone there, and the sim gets their decisions late. A drone that takes them predict-only is
+    # right; one that "heard" 8 not.
+    cut = Schedule(windows=[Window(frozenset({1}), 106.5, 112.5)])
     rec, sim = _flown(p, table, 3, 4, 30, {1: {7, 8}}, {1: {7, 8}})
     right = verify(opts, p, table, 30, rec, sim, tmp_path, cut)
     assert right.decisions_match and right.per_drone[1].expected_missed == [7, 8] and right.per_drone[1].ok

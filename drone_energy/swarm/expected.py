@@ -10,8 +10,9 @@ closed: the plant's facts, not the node's):
 * a drone killed after step k (no restart): the sim gets nothing from it after k (stragglers
   k+1.., required);
 * a host's link down from D to U: a step whose readings (first send and every re-send, all between
-  its opening and its closing) went out inside (D + EDGE, U - EDGE) reached none of that host's
-  drones: predict-only and late, required. A step whose readings went out within EDGE of D, or
+  its opening and its closing) went out inside (D + EDGE, U - NEIGH_HOLD - EDGE) reached none of
+  that host's drones: predict-only and late, required (a packet sent later may wait in the sender's
+  kernel for the link and be read after it; in free mode only within the watchdog's miss_after). A step whose readings went out within EDGE of D, or
   that was still open at U (a re-send after U may get through), may go either way: allowed; so may
   a late decision up to REPAIR s after U (the reliable repair of what the outage lost). Every other
   step must be heard and on time;
@@ -32,9 +33,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from drone_energy.swarm.options import FREE_MISS_AFTER
+
 #: Seconds of slack at each edge of an outage: a reading sent this close to the link going down (or up) may
 #: or may not have crossed it (the send loop, the veth and the bridge take milliseconds, a loaded machine more).
 EDGE = 0.1
+#: Most seconds a packet sent into the cut can still be delivered after the link returns: the sender's kernel
+#: queues packets to a neighbour whose address it is resolving again (ARP), for as long as resolution takes
+#: before it gives up (mcast_solicit 3 x retrans_time 1 s, the defaults in the run's namespaces); measured: a
+#: lockstep step read by host 1's drones though its last re-send was 1 s before the link came back.
+NEIGH_HOLD = 3.0
 #: Seconds after a link returns in which a decision may still come late: a reliable writer's sample lost in the
 #: outage is repaired only at its next heartbeat (Fast DDS: every 3 s), and the reader delivers the samples after
 #: it, in order, only then (measured: a host-1 drone's decisions 2 steps of 1 s after the link came back).
@@ -102,6 +110,9 @@ def expect(mode: str, drones: int, schedule: Schedule, timeline: Timeline) -> li
     """Every drone's expected mission under `schedule`, on the sim's `timeline`."""
     steps = len(timeline.closed)
     out = [Expected() for _ in range(drones)]
+    # A reading held in the kernel's queue reaches the drone after the cut; in free mode it is of use only before
+    # the node's watchdog has taken its step (miss_after periods after its stamp), later it is rejected as old.
+    hold = NEIGH_HOLD if mode == "lockstep" else min(NEIGH_HOLD, FREE_MISS_AFTER * timeline.period)
     for i, k in schedule.killed.items():
         out[i].late_required |= set(range(k + 1, steps))
         out[i].late_allowed |= set(range(k + 1, steps))
@@ -118,7 +129,7 @@ def expect(mode: str, drones: int, schedule: Schedule, timeline: Timeline) -> li
             last_send = pub if mode == "free" else c
             may_miss = pub > first - EDGE and o < w.up + EDGE
             may_be_late = c > first - EDGE and o < w.up + REPAIR
-            must_miss = not w.loss and o > w.down + EDGE and last_send < last - EDGE
+            must_miss = not w.loss and o > w.down + EDGE and last_send < last - hold - EDGE
             for i in w.drones:
                 e = out[i]
                 if may_miss:
