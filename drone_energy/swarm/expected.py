@@ -12,8 +12,9 @@ closed: the plant's facts, not the node's):
 * a host's link down from D to U: a step whose readings (first send and every re-send, all between
   its opening and its closing) went out inside (D + EDGE, U - NEIGH_HOLD - EDGE) reached none of
   that host's drones: predict-only and late, required (a packet sent later may wait in the sender's
-  kernel for the link and be read after it; in free mode only within the watchdog's miss_after). A step whose readings went out within EDGE of D, or
-  that was still open at U (a re-send after U may get through), may go either way: allowed; so may
+  kernel for the link and be read after it; in free mode only within the watchdog's miss_after). A
+  step whose readings went out within EDGE of D, or later in the cut (a re-send after U, or a packet
+  the kernel held, may get through), may go either way: allowed; so may
   a late decision up to REPAIR s after U (the reliable repair of what the outage lost). Every other
   step must be heard and on time;
 * a lossy link: which packets the kernel drops is not reproducible (hosts.set_loss), so the
