@@ -8,8 +8,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 .venv/bin/ruff check .
 # Parallel: $DRONE_ENERGY_TEST_WORKERS pytest-xdist workers (default 3; 0 runs in this process), each a
 # pytest process with a ROS domain of its own (test/conftest.py). Most tests wait on child processes, so 3
-# workers pay on CI's 2 cores. A test module stays on one worker (--dist loadgroup, conftest's groups),
-# the longest modules start first (--no-loadscope-reorder keeps conftest's order).
+# workers pay on CI's 2 cores. A test module stays on one worker (--dist loadgroup, conftest's groups and
+# SPLIT), the longest start first (--no-loadscope-reorder keeps conftest's order).
 # A test runs once: only tests marked flaky_ros (a DDS discovery or machine race, reason on the marker) are
 # re-run; the summary's "reruns:" line names each.
 workers=${DRONE_ENERGY_TEST_WORKERS:-3}

@@ -52,17 +52,19 @@ GROUPS = {
     "test_hosts.py": "netns",
     "test_multihost.py": "netns",
 }
-#: Modules whose tests go to the workers one by one: independent (no module fixture, own domain, free
-#: ports, own tmp dirs) and long, so that one worker would otherwise run them end to end.
-SPLIT = {"test_journeys.py"}
-#: Started first, longest first (a full parallel run under load: the netns group about 300 s, the
-#: calibrate journey 180 s, the others 60-120 s each), so that no long one is left for the end. A prefix
-#: of "file::test" matches; everything else follows in collection order.
+#: Modules whose tests go to the workers one by one: independent (no costly module fixture, own domain,
+#: free ports, own tmp dirs) and long, so that one worker would otherwise run them end to end.
+SPLIT = {"test_journeys.py", "test_logs.py", "test_safety.py", "test_ddpg.py"}
+#: Started first, longest first (the full parallel run of 1aa83ab on a machine at load 8-22: the netns group
+#: about 300 s; test_table2 227 s, test_logs, test_flight_logs, test_ddpg, test_safety, test_scaling and the
+#: calibrate journey over 100 s each), so that no long one is left for the end. A prefix of "file::test"
+#: matches; everything else follows in collection order.
 LONGEST_FIRST = (
-    "test_multihost.py", "test_hosts.py", "test_journeys.py::test_journey_runs[calibrate]",
-    "test_journeys.py::test_journey_runs[autopilot]", "test_journeys.py", "test_docs.py", "test_swarm.py",
-    "test_ros_runtime.py", "test_mavlink_bridge.py", "test_belief_faults.py", "test_mavlink_autopilot.py",
-    "test_colcon_install.py", "test_swarm_pads.py",
+    "test_multihost.py", "test_hosts.py", "test_table2.py", "test_logs.py", "test_flight_logs.py",
+    "test_journeys.py::test_journey_runs[calibrate]", "test_scaling.py", "test_ddpg.py", "test_safety.py",
+    "test_journeys.py::test_journey_runs[autopilot]", "test_journeys.py", "test_swarm.py", "test_recorded_mission.py",
+    "test_docs.py", "test_pads_experiment.py", "test_ros_runtime.py", "test_mavlink_bridge.py", "test_belief_faults.py",
+    "test_mavlink_autopilot.py", "test_colcon_install.py", "test_swarm_pads.py",
 )
 
 
