@@ -110,12 +110,22 @@ def restore(node: BeliefNode, step: int, mean: float, var: float, charge: float)
     node.get_logger().info(f"restored at step {step}: belief mean {mean:.3f}, variance {var:.4f}, last charge {charge:g}")
 
 
+def node_class(wait_subscribers: int, crash_after: int | None) -> type[BeliefNode]:
+    """The hosted nodes' class: BeliefNode with each requested behaviour mixed in (both may be asked at once:
+    the MRO chains `on_battery` and `publish_decision` through both subclasses to BeliefNode)."""
+    bases: list[type[BeliefNode]] = []
+    attrs: dict[str, int] = {}
+    if wait_subscribers:
+        bases.append(WaitingBeliefNode)
+        attrs["wait_subscribers"] = wait_subscribers
+    if crash_after is not None:
+        bases.append(CrashingBeliefNode)
+        attrs["crash_after"] = crash_after
+    return type("GroupBeliefNode", tuple(bases), attrs) if bases else BeliefNode
+
+
 def build(args: argparse.Namespace) -> list[BeliefNode]:
-    cls = BeliefNode
-    if args.wait_subscribers:
-        cls = type("WaitingBeliefNode", (WaitingBeliefNode,), {"wait_subscribers": args.wait_subscribers})
-    if args.crash_after is not None:
-        cls = type("CrashingBeliefNode", (CrashingBeliefNode,), {"crash_after": args.crash_after})
+    cls = node_class(args.wait_subscribers, args.crash_after)
     lean = {"start_parameter_services": False, "enable_rosout": False,
             "parameter_overrides": [Parameter("start_type_description_service", value=False)]} if args.lean else {}
     nodes = [cls(namespace=f"{args.prefix}{i}", **lean) for i in range(args.first, args.first + args.count)]
