@@ -75,7 +75,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         # shipped actor artifacts (policy spec actor:config/policies/NAME)
         *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("config/policies/*")) if Path(d).is_dir()],
-        # shipped (s_t, S_t) tables, e.g. the onboard risk-constrained one (README "Safety")
+        # shipped (s_t, S_t) tables, e.g. the onboard risk-constrained one (docs/guide/safety.md "The onboard objective")
         (f"share/{PACKAGE}/config/policies", glob("config/policies/*.json")),
     ],
     python_requires=">=3.11",

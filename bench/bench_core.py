@@ -67,7 +67,7 @@ def main() -> None:
 
 Made by `bench/bench_core.py --repeats {args.repeats} --episodes {args.episodes}`: medians of {args.repeats}
 runs, default model (hash `{p.hash()}`), on this 2-core machine shared with other jobs (1-minute load
-average {min(load):.1f}-{max(load):.1f}). The paper's times are SPEC.md section 5's.
+average {min(load):.1f}-{max(load):.1f}). The paper's times are its Table 2's.
 
 {chr(10).join(table)}
 """)

@@ -1,4 +1,4 @@
-# belief_node parameters (defaults). README "ROS 2 runtime" documents each.
+# belief_node parameters (defaults). docs/guide/runtime.md "belief_node parameters" documents each.
 # ros2 run drone_energy belief_node --ros-args -r __ns:=/drone_0 --params-file config/belief_node.yaml
 # On a drone set after_horizon: stationary (the default keeps missions equal to the offline evaluator).
 /**:

@@ -1,4 +1,4 @@
-# drone_energy embedded defaults. SPEC.md section 1 gives the meaning of each key.
+# drone_energy embedded defaults. docs/concepts/model.md "Parameters" gives the meaning of each model key.
 model:
   fixed_cost: 5.0          # K, cost of one recharge (landing)
   unit_cost: 0.5           # c, cost per % of energy added
@@ -14,14 +14,14 @@ model:
   horizon: 50              # T, steps
   discount: 0.95           # alpha
 
-# Exact solver grid on the belief mean (see README "Exact solver").
+# Exact solver grid on the belief mean (docs/guide/core.md "Exact solver").
 solver:
   dx: 0.05                 # grid step, % points
   x_min: -30.0             # lowest belief mean on the grid (linear extrapolation below)
   x_max: 130.0             # highest belief mean on the grid (linear extrapolation above)
   miss_levels: 6           # extra variance levels tabulated for predict-only steps
 
-# Shared charging pads (README "Shared charging pads", drone_energy/pads/).
+# Shared charging pads (docs/guide/pads.md, drone_energy/pads/).
 pads:
   pads: 2                  # C, pads shared by the swarm
   charge_rate: 10.0        # r, % per step on a pad: a charge of a takes ceil(a / r) steps

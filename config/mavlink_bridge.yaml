@@ -1,4 +1,4 @@
-# mavlink_bridge parameters (defaults: ArduPilot SITL on tcp:127.0.0.1:5760). README "MAVLink bridge" documents each.
+# mavlink_bridge parameters (defaults: ArduPilot SITL on tcp:127.0.0.1:5760). docs/guide/mavlink.md "mavlink_bridge parameters" documents each.
 # ros2 run drone_energy mavlink_bridge --ros-args -r __ns:=/drone_0 --params-file config/mavlink_bridge.yaml
 /**:
   ros__parameters:

@@ -1,4 +1,4 @@
-# sim_node parameters (defaults). README "ROS 2 runtime" documents each.
+# sim_node parameters (defaults). docs/guide/runtime.md "sim_node parameters" documents each.
 # ros2 run drone_energy sim_node --ros-args --params-file config/sim_node.yaml
 /**:
   ros__parameters:

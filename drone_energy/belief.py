@@ -1,4 +1,4 @@
-"""Scalar Kalman filter of SPEC.md section 2, vectorized over drones or episodes.
+"""Scalar Kalman filter of docs/concepts/belief.md, vectorized over drones or episodes.
 
 A belief is a pair (mean, var) of arrays of the same shape. The reading at
 step t arrives, the belief is updated, the decision a_t is taken; the next

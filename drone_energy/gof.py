@@ -1,6 +1,6 @@
 """Goodness of fit of the linear-Gaussian battery model, on standardized innovations.
 
-When the model of SPEC.md section 1 holds with the fitted parameters, the
+When the model of docs/concepts/model.md holds with the fitted parameters, the
 standardized one-step prediction errors e_t (`fit.innovations`) are
 independent N(0, 1). Each statistic below has a known sampling SE under that
 hypothesis; a statistic is flagged when it is both clearly significant

@@ -1,4 +1,4 @@
-"""The per-drone model of SPEC.md section 1: parameters, cost and true dynamics.
+"""The per-drone model of docs/concepts/model.md: parameters, cost and true dynamics.
 
 Every formula here exists once and is vectorized over numpy arrays; the solver,
 the evaluator, the trainer and the nodes all call these functions.
@@ -183,7 +183,7 @@ def _partial_moments(m: np.ndarray, s: np.ndarray, lo: float, hi: float) -> tupl
 def expected_holding_cost(p: ModelParams, mean: np.ndarray, var: np.ndarray | float) -> np.ndarray:
     """E h(z) for z ~ N(mean, var), in closed form from the normal pdf and cdf.
 
-    With var = 0 it is h(mean). This is L_t of SPEC.md section 3 when
+    With var = 0 it is h(mean). This is L_t of docs/concepts/policy.md when
     mean = y - Dbar and var = sigma_t^2 + sigma_D^2.
     """
     mean = np.asarray(mean, dtype=float)

@@ -5,7 +5,7 @@
   gives per step the exact expected critical events, failures, recharges and
   cost -- no Monte Carlo. Given xhat_t the true level is N(xhat_t, sigma_t^2),
   so a step's risk is `risk.step_risk` of the belief and the decision, and the
-  next belief mean is y - Dbar + w, w ~ N(0, q_t) (SPEC.md section 3). The
+  next belief mean is y - Dbar + w, w ~ N(0, q_t) (docs/concepts/policy.md). The
   floor of the true level at 0 is ignored, as in the belief MDP.
 * `solve_budget`: E[critical events per mission] <= k by Lagrangian relaxation:
   a price lambda per expected critical event (solver `risk_price`), bisection

@@ -1,4 +1,4 @@
-"""The silence failsafe, one rule for every controller (docs/guide/runtime.md "Imperfect input").
+"""The silence failsafe, one rule for every controller (docs/guide/runtime.md "Steps, bad readings and the failsafe").
 
 After `silence_steps` consecutive steps without a usable reading a drone can no longer track its
 battery: it commands a charge to full (land and recharge now); one good reading ends it. Written

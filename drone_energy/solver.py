@@ -1,4 +1,4 @@
-"""Dynamic programming for the belief MDP of SPEC.md section 3.
+"""Dynamic programming for the belief MDP of docs/concepts/policy.md.
 
 * `solve_exact`: backward induction on a fine grid of the belief mean, with the
   closed-form expected step cost and the Gaussian belief transition. Bounds:
@@ -287,7 +287,7 @@ def solve_exact(
     way_home: WayHome | None = None,
     unmet: str = "raise",
 ) -> Solution:
-    """Backward induction on the belief mean (SPEC.md section 3).
+    """Backward induction on the belief mean (docs/concepts/policy.md).
 
     `max_risk` (eps): the per-step chance constraint on every column (raises
     risk.InfeasibleRisk where z_min > 100). `risk_price` (lambda >= 0): price per

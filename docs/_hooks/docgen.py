@@ -185,7 +185,7 @@ NODES: list[tuple[str, str, str, str, str]] = [
     ("charger_node", "drone_energy.nodes.charger_node", "PARAMETERS", "one per group of shared pads, in its own namespace",
      "Besides the endpoints below it offers one std_srvs/SetBool service `pads/pad_<k>/set_in_service` per pad "
      "k = 0..pads-1 (with the default pads = 2: `pads/pad_0/set_in_service` and `pads/pad_1/set_in_service`); "
-     "the protocol is README \"Shared charging pads\"."),
+     "the protocol is in the [pads guide](../guide/pads.md)."),
 ]
 
 

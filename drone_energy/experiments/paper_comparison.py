@@ -19,7 +19,7 @@ from drone_energy.evaluate import Evaluation, compare, draw, evaluate
 from drone_energy.policies import FailsafePolicy, TablePolicy
 from drone_energy.solver import Solution, solve_discretized, solve_exact
 
-#: SPEC.md section 5 (the paper's Table 2, discretization rows).
+#: The paper's Table 2, its discretization rows.
 PAPER_ROWS = {
     2.0: {"time": 89.2, "cost": 245.8, "se": 3.2, "critical": 28},
     1.0: {"time": 412.5, "cost": 238.4, "se": 2.9, "critical": 22},
@@ -155,10 +155,10 @@ def _markdown(args, params, table, exact, exact_eval, fs) -> str:
     return f"""# The paper's discretization rows beside ours
 
 Made by `drone-energy experiment paper-comparison --episodes {args.episodes} --seed {args.seed}`
-(model hash `{params.hash()}`, the defaults of SPEC.md section 1). Test cost: mean
+(model hash `{params.hash()}`, the defaults of docs/concepts/model.md). Test cost: mean
 discounted cost over {args.episodes} episodes of the true POMDP (Kalman filter in the
 loop, floor at 0), every row on the same draws; "gap to exact" is the paired
-difference to the exact fine DP on those draws. Paper rows are SPEC.md section 5.
+difference to the exact fine DP on those draws. Paper rows are the paper's Table 2.
 
 {chr(10).join(lines)}
 

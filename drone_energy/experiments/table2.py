@@ -21,7 +21,7 @@ from drone_energy.evaluate import Evaluation, compare, draw, evaluate
 from drone_energy.experiments.paper_comparison import solved_baselines
 from drone_energy.policies import FailsafePolicy
 
-#: SPEC.md section 5, the paper's DDPG rows.
+#: The paper's Table 2, its DDPG rows.
 PAPER_DDPG = {
     "history": {"time": 3421.7, "cost": 236.8, "se": 2.7, "critical": 19},
     "belief": {"time": 1954.8, "cost": 235.9, "se": 2.8, "critical": 19},
@@ -169,12 +169,12 @@ def _markdown(args, params, presets, budget, table, exact, exact_eval) -> str:
     fs = table[-1]
     return f"""# Table 2 of the paper beside ours
 
-Made by `{cmd}` (model hash `{params.hash()}`, the defaults of SPEC.md section 1;
+Made by `{cmd}` (model hash `{params.hash()}`, the defaults of docs/concepts/model.md;
 test draws seed {args.seed}, training seed {args.train_seed}). Test cost: mean discounted cost
 over {args.episodes} episodes of the true POMDP (Kalman filter in the loop), every row on
 the same draws; "gap to exact" is the paired difference to the exact fine DP on those
-draws (`evaluate.compare`), "gap %" relative to its cost. Paper columns are SPEC.md
-section 5. "our time" is the training time (DDPG, periodic evaluation included) or the
+draws (`evaluate.compare`), "gap %" relative to its cost. Paper columns are the
+paper's Table 2. "our time" is the training time (DDPG, periodic evaluation included) or the
 solve time (DP), on this 2-core machine shared with other jobs.
 {quick_note}
 {chr(10).join(lines)}

@@ -130,7 +130,7 @@ class Preset:
 
 
 PRESETS = {
-    # SPEC.md section 4: the paper's networks and hyper-parameters. Not given by the
+    # docs/guide/learning.md: the paper's networks and hyper-parameters. Not given by the
     # paper, chosen here: 10 envs in lockstep, one update per step, linear noise decay.
     "paper": Preset(),
     # Tuned for wall-clock on 2 cores: (s, S) output mapping, larger learning rates,

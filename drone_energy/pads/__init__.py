@@ -2,7 +2,7 @@
 
 Specification (docs/guide/pads.md says the same in prose)
 --------------------------------------------------------------------
-Per drone: the battery, gauge, filter, h, K and c of SPEC.md sections 1-2,
+Per drone: the battery, gauge, filter, h, K and c of docs/concepts/model.md and docs/concepts/belief.md,
 unchanged. A swarm of N drones shares C pads (`PadParams`, the `pads:` config
 section). Each drone is in one of three modes at every step t:
 

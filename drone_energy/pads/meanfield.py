@@ -1,6 +1,6 @@
 """Policy (b): a queue-aware table for each drone alone, from a mean-field fixed point.
 
-One drone's belief MDP (SPEC.md section 3, the belief mean on a grid, nominal
+One drone's belief MDP (docs/concepts/policy.md, the belief mean on a grid, nominal
 variances) extended by the pads: asking for a pad puts the drone in a queue
 where, at step t having waited j steps, it is granted a pad with probability
 g[t, j] (the *wait law*); a granted drone picks its target y and spends
