@@ -1,36 +1,50 @@
-# belief_node parameters (defaults). docs/guide/runtime.md "belief_node parameters" documents each.
+# belief_node parameters: every one, at its default. docs/guide/runtime.md "belief_node parameters" documents
+# each.
+# Generated from belief_node's PARAMETERS by `python -m drone_energy.nodes.params_files`: do not edit by hand.
 # ros2 run drone_energy belief_node --ros-args -r __ns:=/drone_0 --params-file config/belief_node.yaml
 # On a drone set after_horizon: stationary (the default keeps missions equal to the offline evaluator).
 /**:
   ros__parameters:
     # YAML file with model: and solver: sections (empty: the embedded defaults)
     config: ''
-    # policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR; a new value is loaded at run time and used from the next step [changeable at run time]
-    policy: dp
+    # policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, actor:DIR; a new
+    # value is loaded at run time and used from the next step [changeable at run time]
+    policy: 'dp'
     # seconds of header.stamp per model step; step = round((stamp - start) / step_period)
     step_period: 1.0
     # stamp (s) of step 0; negative: the stamp of the first reading after start or reset
     mission_start: -1.0
-    # a step with no reading by start + (step + miss_after) * step_period is taken predict-only (0: only when a later reading arrives)
+    # a step with no reading by start + (step + miss_after) * step_period is taken predict-only (0: only when
+    # a later reading arrives)
     miss_after: 1.5
-    # consecutive predict-only steps that trigger the silence failsafe (charge to full) [changeable at run time]
+    # consecutive predict-only steps that trigger the silence failsafe (charge to full) [changeable at run
+    # time]
     silence_steps: 5
     # readings older than this many seconds on arrival are rejected as stale (0: no check)
     max_age: 0.0
     # a reading more than this many steps ahead is rejected (out_of_range stamp)
     max_gap_steps: 1000
-    # a stamp more than this many step periods ahead of (behind) the stamp clock, as estimated from the readings, is rejected as future_stamp (past_stamp); 0: no check (stamps only number the steps, e.g. a replay faster than real time)
+    # a stamp more than this many step periods ahead of (behind) the stamp clock, as estimated from the
+    # readings, is rejected as future_stamp (past_stamp); 0: no check (stamps only number the steps, e.g. a
+    # replay faster than real time)
     max_lead_steps: 3.0
-    # that many future_stamp (past_stamp) readings in a row that agree mean the stamp clock jumped: re-sync on the last one
+    # that many future_stamp (past_stamp) readings in a row that agree mean the stamp clock jumped: re-sync on
+    # the last one
     resync_after: 3
     # most predict-only steps the watchdog takes at once; more overdue means the node clock jumped: re-sync
     max_catchup_steps: 10
-    # from step T (the model horizon) on: policy (the policy goes on; a table uses its last row, as evaluate.simulate does, so long missions equal the offline evaluator), stationary (the infinite-horizon (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a drone) or idle (no more steps until reset_mission)
-    after_horizon: policy
-    # eps of the per-step chance constraint: with policy dp the table is solved under it (1e-3: the shipped onboard objective; 0.0: the paper's objective), and a step whose P(level < x_safe) exceeds it WARNs [changeable at run time]
+    # from step T (the model horizon) on: policy (the policy goes on; a table uses its last row, as
+    # evaluate.simulate does, so long missions equal the offline evaluator), stationary (the infinite-horizon
+    # (s, S) of solve_stationary; static and failsafe policies go on unchanged; use this on a drone) or idle
+    # (no more steps until reset_mission)
+    after_horizon: 'policy'
+    # eps: WARN (log and /diagnostics) when a step's P(level < x_safe) exceeds it; with policy dp the table is
+    # solved under that per-step chance constraint (default 1e-3: the shipped onboard objective); 0: the
+    # paper's objective with dp, and for a table the eps it records, else no warning. At run time only the
+    # warning level changes (set policy to re-solve) [changeable at run time]
     max_risk: 0.001
     # QoS of the battery_state subscription: sensor_data (best effort) or default (reliable)
-    battery_qos: sensor_data
+    battery_qos: 'sensor_data'
     # history depth of the battery_state subscription
     qos_depth: 10
     # cells in series, for the voltage fallback
@@ -43,10 +57,12 @@
     ocv_margin: 0.1
     # seconds between /diagnostics messages [changeable at run time]
     diagnostics_period: 1.0
-    # share charging pads through charger_node: ask for a pad when the policy wants a charge, wait, charge, release
+    # share charging pads through charger_node (docs/guide/pads.md): ask for a pad when the policy wants a
+    # charge, wait, charge at the config's pads.charge_rate, release; needs a threshold policy
     pad_client: false
-    # pad client: seconds a queued drone waits for the charger's answer (real time: its pads/status) before its
-    # fallback (land, keep asking)
+    # pad client: seconds a queued drone waits for the charger's answer (real time: for its pads/status)
+    # before its fallback (land on the waiting spot, keep asking)
     pad_timeout: 5.0
-    # pad client: lockstep, wait for each step's grant round (charger_node drones: N); false: real time
+    # pad client: lockstep, wait for each step's grant round (a charger_node with drones: N, as drone-energy
+    # swarm --pads runs it); false: real time, a grant applies from the next step
     pad_rounds: false

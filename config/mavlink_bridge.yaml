@@ -1,5 +1,8 @@
-# mavlink_bridge parameters (defaults: ArduPilot SITL on tcp:127.0.0.1:5760). docs/guide/mavlink.md "mavlink_bridge parameters" documents each.
+# mavlink_bridge parameters: every one, at its default. docs/guide/mavlink.md "mavlink_bridge parameters"
+# documents each.
+# Generated from mavlink_bridge's PARAMETERS by `python -m drone_energy.nodes.params_files`: do not edit by hand.
 # ros2 run drone_energy mavlink_bridge --ros-args -r __ns:=/drone_0 --params-file config/mavlink_bridge.yaml
+# The defaults connect to ArduPilot SITL on tcp:127.0.0.1:5760.
 /**:
   ros__parameters:
     # pymavlink connection: tcp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, or a serial device
@@ -12,17 +15,20 @@
     source_component: 191
     # the autopilot's system id; 0: the first autopilot HEARTBEAT heard
     target_system: 0
-    # mode map of the autopilot: arducopter, arduplane or px4 (pymavlink's maps); every configured mode is checked against it at start
-    vehicle: arducopter
+    # mode map of the autopilot: arducopter, arduplane or px4 (pymavlink's maps); every configured mode is
+    # checked against it at start
+    vehicle: 'arducopter'
     # the autopilot is a simulator (SITL, the emulator): charge_method reset is meant for it
     simulator: false
     # s between our HEARTBEATs
     heartbeat_period: 1.0
-    # s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, UDP keeps listening)
+    # s without an autopilot HEARTBEAT before the link counts as lost (TCP and serial are reopened, UDP keeps
+    # listening)
     link_timeout: 3.0
     # s between attempts to open the connection
     reconnect_period: 1.0
-    # Hz requested for BATTERY_STATUS, SYS_STATUS, GLOBAL_POSITION_INT, MISSION_CURRENT and HOME_POSITION (SET_MESSAGE_INTERVAL)
+    # Hz requested for BATTERY_STATUS, SYS_STATUS, GLOBAL_POSITION_INT, MISSION_CURRENT and HOME_POSITION
+    # (SET_MESSAGE_INTERVAL)
     telemetry_rate: 2.0
     # s without battery telemetry on an up link before the streams are requested again
     telemetry_timeout: 5.0
@@ -32,9 +38,12 @@
     capacity_ah: 0.0
     # BatteryState header.frame_id
     frame_id: ''
-    # s of wall time per model step (set the belief_node's step_period to the same): battery_state is published once per period, from the first battery message on, with the latest known reading of the period (an all-NaN message if none); 0: publish every battery message
+    # s of wall time per model step (set the belief_node's step_period to the same): battery_state is
+    # published once per period, from the first battery message on, with the latest known reading of the
+    # period (an all-NaN message if none); 0: publish every battery message
     step_period: 1.0
-    # publish battery_state during a recharge cycle too (false: pause it, for a consumer that counts steps by messages)
+    # publish battery_state during a recharge cycle too (false: pause it, for a consumer that counts steps by
+    # messages)
     publish_during_cycle: true
     # MAVLink 2 signing key file (64 hex digits or a passphrase); empty: no signing
     signing_key_file: ''
@@ -45,9 +54,9 @@
     # s after a completed cycle during which recharge_cmd is ignored and counted
     cooldown: 60.0
     # how to return: rtl (NAV_RETURN_TO_LAUNCH), land (NAV_LAND) or mode (DO_SET_MODE return_mode)
-    return_method: rtl
+    return_method: 'rtl'
     # mode for return_method=mode (a name of the vehicle's map, e.g. SMART_RTL; PX4 RTL)
-    return_mode: RTL
+    return_mode: 'RTL'
     # m: charging happens only this close to home (home_is_site) or to a charging pad
     site_radius: 15.0
     # the autopilot's home (HOME_POSITION) is a charging site
@@ -56,16 +65,18 @@
     charging_pads: ['']
     # s to wait in HELD for charge_site_decision before the cycle fails
     decision_timeout: 600.0
-    # external (charge_confirm from a pad or an operator), wait (the autopilot's gauge rises; an ArduPilot analog monitor only after a battery swap, i.e. a reboot), or reset (MAV_CMD_BATTERY_RESET: simulators only)
-    charge_method: external
+    # external (charge_confirm from a pad or an operator), wait (the autopilot's gauge rises; an ArduPilot
+    # analog monitor only after a battery swap, i.e. a reboot), or reset (MAV_CMD_BATTERY_RESET: simulators
+    # only)
+    charge_method: 'external'
     # BATTERY_RESET param1: bit i resets battery i
     battery_mask: 1
     # % points below the target that count as charged
     charge_tolerance: 2.0
     # after charging: none, or takeoff (ready to arm, resume_mode, arm, NAV_TAKEOFF, mission item)
-    resume: none
+    resume: 'none'
     # mode set before arming to resume (PX4: LOITER)
-    resume_mode: GUIDED
+    resume_mode: 'GUIDED'
     # m above home to take off to (NAV_TAKEOFF param7; PX4 reads it above mean sea level, so vehicle px4 sends
     # home's AMSL altitude from HOME_POSITION plus this)
     takeoff_altitude: 10.0
@@ -73,7 +84,8 @@
     after_takeoff_mode: ''
     # the mode that flies the mission; empty: AUTO (ArduPilot) or MISSION (PX4)
     mission_mode: ''
-    # before after_takeoff_mode = mission_mode, set the mission item the cycle interrupted (MAV_CMD_DO_SET_MISSION_CURRENT)
+    # before after_takeoff_mode = mission_mode, set the mission item the cycle interrupted
+    # (MAV_CMD_DO_SET_MISSION_CURRENT)
     resume_mission: true
     # s to wait for the autopilot's pre-arm checks (SYS_STATUS) before arming
     ready_timeout: 120.0

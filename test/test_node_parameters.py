@@ -8,7 +8,8 @@ defaults), describe_parameters (the type, read-only or not). That is compared wi
   parsed here: a backticked or bare literal, `""`, `[a, b, ..., z] (n values)`, or backticked list items);
   a table row for a parameter the node does not declare, a declared one missing from the table, another
   default or another type (`1` for a double) all fail; **(run time)** must mark exactly the changeable ones;
-* the node's params file in config/ (every declared parameter with its run-time default).
+* the node's params file in config/ (every declared parameter with its run-time default), which the node,
+  started with it, reads back as written.
 
 Nothing here reads the parameter tables in the code (PARAMETERS): the running node is the reference.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import re
 import socket
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -34,13 +36,13 @@ VIEW_PREFIX = "model."
 
 #: executable -> its ROS node name
 ROS_NAME = {"recorder_node": "recorder"}
-#: node -> (guide page, heading of its table's section, params file or None)
+#: node -> (guide page, heading of its table's section, params file in config/)
 DOCS = {
     "belief_node": ("runtime.md", "## belief_node parameters", "belief_node.yaml"),
     "sim_node": ("runtime.md", "## sim_node parameters", "sim_node.yaml"),
     "mavlink_bridge": ("mavlink.md", "## mavlink_bridge parameters", "mavlink_bridge.yaml"),
-    "recorder_node": ("recording.md", "## recorder_node", None),
-    "charger_node": ("pads.md", "## charger_node", None),
+    "recorder_node": ("recording.md", "## recorder_node", "recorder_node.yaml"),
+    "charger_node": ("pads.md", "## charger_node", "charger_node.yaml"),
 }
 
 PY_TYPE = {ParameterType.PARAMETER_BOOL: bool, ParameterType.PARAMETER_INTEGER: int,
@@ -102,7 +104,7 @@ def declared(probe, procs, tmp_path):
     """declared(node) -> (name -> (value, python type, read_only), the parameters given at start)."""
     listeners: list[socket.socket] = []
 
-    def start(node: str):
+    def start(node: str, params_file: str | None = None):
         given: dict[str, str] = {}
         if node == "mavlink_bridge" and not _free(5760):
             # The default connection (tcp:127.0.0.1:5760) is someone else's here: use a listener of ours instead.
@@ -117,6 +119,8 @@ def declared(probe, procs, tmp_path):
             sock.listen()
             listeners.append(sock)
         args = [exe(node), "--ros-args", "-r", "__ns:=/drift"]
+        if params_file:
+            args += ["--params-file", str(REPO / "config" / params_file)]
         for k, v in given.items():
             args += ["-p", f"{k}:={v}"]
         proc = procs.start(args, cwd=tmp_path)  # recorder_node's default output is made in the working directory
@@ -166,3 +170,22 @@ def test_the_guide_and_the_params_file_state_what_the_running_node_declares(decl
         for name, (value, kind, _) in table.items():
             if name not in given:
                 assert type(doc[name]) is kind and doc[name] == value, f"{params_file}: {name} {doc[name]!r} vs {value!r}"
+
+
+@pytest.mark.parametrize("node", sorted(DOCS))
+def test_the_node_reads_its_params_file_back_as_written(declared, node, tmp_path):
+    """rcl's params-file parser (not PyYAML) reads every literal of the generated file as the declared type."""
+    params_file = DOCS[node][2]
+    running, given = declared(node, params_file)
+    doc = yaml.safe_load((REPO / "config" / params_file).read_text())["/**"]["ros__parameters"]
+    wrong = {k: (v, running[k][0]) for k, v in doc.items() if k not in given
+             and (running[k][1] is not type(v) or running[k][0] != v)}
+    assert not wrong, f"{params_file}: file value vs value read by the node: {wrong}"
+    # ... and it did read the file: one numeric value made a string there is refused at start-up.
+    name = next(k for k, v in doc.items() if k not in given and type(v) in (int, float))
+    text = (REPO / "config" / params_file).read_text()
+    bad = tmp_path / params_file
+    bad.write_text(re.sub(rf"(?m)^    {name}: .*$", f"    {name}: 'oops'", text, count=1))
+    out = subprocess.run([exe(node), "--ros-args", "-r", "__ns:=/drift", "--params-file", str(bad)],
+                         capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert out.returncode == 2 and f"parameter {name}:" in out.stdout + out.stderr, (out.returncode, out.stderr)
