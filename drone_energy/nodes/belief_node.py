@@ -54,7 +54,8 @@ from msg_adapters.battery import (
 )
 from msg_adapters.runtime import belief_msg, diagnostic_status
 
-#: Every parameter, typed by its default; config/belief_node.yaml mirrors it. `dynamic` ones accept `ros2 param set`.
+#: Every parameter, typed by its default; config/belief_node.yaml is generated from it
+#: (python -m drone_energy.nodes.params_files). `dynamic` ones accept `ros2 param set`.
 PARAMETERS: tuple[Param, ...] = (
     Param("config", "", "YAML file with model: and solver: sections (empty: the embedded defaults)"),
     Param("policy", "dp", "policy spec: dp (solved at start-up), a table JSON file, static:LOW,HIGH, failsafe:PCT, "
