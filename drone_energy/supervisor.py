@@ -388,23 +388,36 @@ def terminate_raises() -> Iterable[None]:
     SIGINT is set explicitly: a shell starts background jobs with SIGINT ignored,
     and a runner must still stop (and tear down) on it.
     """
-    def handler(signum: int, frame: object) -> None:
+    def resend(signum: int) -> None:
+        # From another thread 10 ms later: the handler runs once more, at a bytecode of the main thread then
+        t = threading.Timer(0.01, os.kill, (os.getpid(), signum))
+        t.daemon = True  # a re-send still pending at exit must not hold the interpreter
+        t.start()
+
+    def handler(signum: int, frame) -> None:
+        if _on_stack(frame, unraisable.__code__):
+            # Inside our own hook (its Timer.start() waits on a lock: the re-sent signal of a loaded machine
+            # lands there) an exception is lost as "Exception ignored in sys.unraisablehook", and the hook is
+            # not called for it: signal again rather than raise
+            resend(signum)
+            return
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
         raise Terminated(signal.Signals(signum).name)
 
     def unraisable(info) -> None:
         # The handler ran where Python swallows exceptions (a __del__; an at-fork hook: logging's runs after
-        # every fork of a child) and the Terminated was lost: signal again from another thread 10 ms later, so
-        # that the handler runs once more, by then in ordinary code, where the exception propagates (were it
-        # swallowed again, this repeats). Not from here: the handler would run inside this hook.
+        # every fork of a child) and the Terminated was lost: signal again (`resend`), so that the handler runs
+        # once more, by then in ordinary code, where the exception propagates (were it swallowed again, this
+        # repeats). Not from here: the handler would run inside this hook.
         exc = info.exc_value
         if isinstance(exc, (Terminated, KeyboardInterrupt)):
-            signum = signal.Signals[str(exc)] if isinstance(exc, Terminated) else signal.SIGINT
-            threading.Timer(0.01, os.kill, (os.getpid(), signum)).start()
+            resend(signal.Signals[str(exc)] if isinstance(exc, Terminated) else signal.SIGINT)
         else:
             old_hook(info)
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
-    old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
+    old[signal.SIGINT] = signal.signal(signal.SIGINT, handler)
     old_hook, sys.unraisablehook = sys.unraisablehook, unraisable
     try:
         yield
@@ -412,6 +425,15 @@ def terminate_raises() -> Iterable[None]:
         sys.unraisablehook = old_hook
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def _on_stack(frame, code) -> bool:
+    """`code` runs in `frame` or one of its callers."""
+    while frame is not None:
+        if frame.f_code is code:
+            return True
+        frame = frame.f_back
+    return False
 
 
 # ------------------------------------------------------- discovery server

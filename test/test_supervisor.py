@@ -200,3 +200,34 @@ def test_a_signal_during_an_ignored_exception_context_still_stops(sig, exc):
         deadline = time.monotonic() + 5
         while time.monotonic() < deadline:
             pass
+
+
+@pytest.mark.parametrize("sig, exc", [(signal.SIGTERM, "Terminated"), (signal.SIGINT, "KeyboardInterrupt")])
+def test_a_signal_inside_the_unraisable_hook_still_stops(sig, exc):
+    """The re-sent signal may itself be handled inside terminate_raises' unraisable hook (its Timer.start() waits on
+    a lock: on a loaded machine the 10 ms timer fired there, and the test above failed 2 runs in 50 with "Exception
+    ignored in sys.unraisablehook ... KeyboardInterrupt"); an exception raised there is lost, the hook is not called
+    for it. Made certain here: the hook it chains to (for an ordinary unraisable error) receives the signal."""
+    import time
+
+    from drone_energy import supervisor
+
+    def signalling_hook(info) -> None:
+        os.kill(os.getpid(), sig)
+        for _ in range(1000):  # the handler runs here, with terminate_raises' hook on the stack
+            pass
+
+    class FailsInDel:
+        def __del__(self) -> None:
+            raise ValueError("an ordinary error in __del__")
+
+    expected = supervisor.Terminated if exc == "Terminated" else KeyboardInterrupt
+    old, sys.unraisablehook = sys.unraisablehook, signalling_hook
+    try:
+        with pytest.raises(expected), supervisor.terminate_raises():
+            FailsInDel()  # __del__ fails at once: terminate_raises' hook passes it to signalling_hook
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline:
+                pass
+    finally:
+        sys.unraisablehook = old
