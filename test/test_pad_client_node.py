@@ -14,7 +14,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from drone_energy.pads.client import GROUND_STEP, HOVER_STEP, PAD_STEP
+from drone_energy.pads.client import FLY_STEP, GROUND_STEP, HOVER_STEP, PAD_STEP
 from msg_adapters.battery import fill_battery_state
 from msg_adapters.pads import PAD_QOS, parse_event
 from msg_adapters.runtime import parse_belief
@@ -104,4 +104,16 @@ def test_without_a_charger_a_queued_drone_lands_after_pad_timeout(procs, probe):
     landed = drone.step()
     assert landed["pad_mode"] == GROUND_STEP and landed["charge"] == 0.0  # landed on the waiting spot
     assert drone.step()["pad_mode"] == GROUND_STEP  # and stays there, still asking
+    assert procs.stop(drone.node, signal.SIGINT) == 0
+
+
+def test_a_round_message_sent_before_the_charger_matched_still_arrives(procs, probe):
+    # lockstep: a flying drone's `none` is never repeated; one published before the charger's subscription matched
+    # was lost, the charger's round waited for it (round_timeout) and every queued drone landed after pad_timeout
+    # (test_a_dead_charger_lands_the_queued_drones failed so: all queued drones landed from step 4)
+    drone = Drone(procs, probe, "pad_rounds:=true")
+    assert drone.step(80.0)["pad_mode"] == FLY_STEP  # decided at once, nobody to tell yet
+    requests = probe.collect(DiagnosticStatus, "/pads/request", PAD_QOS)  # the charger comes up now
+    probe.wait(lambda: any(m.name == "none" and {v.key: v.value for v in m.values}.get("step") == "0"
+                           for m in requests), 10, "step 0's `none` once the charger matched")
     assert procs.stop(drone.node, signal.SIGINT) == 0

@@ -15,7 +15,9 @@ without one takes the documented fallback: it lands on its waiting spot
 (`finish(land=True)`). From then on the charger counts as unreachable: a queued drone
 still sends its request every step but lands at once, until an answer from the charger
 arrives again (a grant that comes too late is given back, and the next step waits for
-the answer again). A drone flying or on a pad decides at once. A `release` follows
+the answer again). A drone flying or on a pad decides at once; its `none` / `alive` is kept
+until the charger's subscription has matched (a message published before the match is lost,
+and the round would wait for it until the charger's `round_timeout`). A `release` follows
 a take-off or a declined grant; a grant that comes after the fallback is given back;
 a `revoke` (lease expired, pad out of service) puts the drone back in the queue.
 """
@@ -54,6 +56,7 @@ class PadLink:
         self.sent_at = 0.0
         self.unreachable = False  # no answer within pad_timeout: land at once until the charger answers again
         self.granted_step = -1  # lockstep: the round whose grant we used (a repeated answer of it is no new grant)
+        self.unsent: list[DiagnosticStatus] = []  # lockstep: round messages waiting for the charger's match
         self.counts = {"grants": 0, "queued_steps": 0, "fallbacks": 0, "revokes": 0, "returned_grants": 0}
 
     @property
@@ -67,12 +70,32 @@ class PadLink:
         self.pub.publish(request_msg(verb, self.drone, mean, var, step))
         self.sent_at = time.monotonic()
 
+    def _send_round(self, verb: str, step: int) -> None:
+        # A drone flying never repeats its `none` (nor its `alive` within the step): published before the
+        # charger's subscription matched (the runner's graph wait sees both endpoints, not this match), it is
+        # lost, the round waits for it until round_timeout and every queued drone lands after pad_timeout
+        # (test_a_dead_charger_lands_the_queued_drones: all landed from step 4). Kept and sent once matched.
+        if self.rounds and (self.unsent or self.pub.get_subscription_count() == 0):
+            c = self.ctl.c
+            self.unsent.append(request_msg(verb, self.drone, float(c.mean[0]), float(c.var[0]), step))
+            self._flush()
+        else:
+            self._send(verb, step)
+
+    def _flush(self) -> None:
+        """Send the round messages kept for the charger's match, in order, once it has matched."""
+        if self.unsent and self.pub.get_subscription_count() > 0:
+            for msg in self.unsent:
+                self.pub.publish(msg)
+            self.unsent.clear()
+            self.sent_at = time.monotonic()
+
     def step(self, reading: float | None, failsafe: bool = False) -> Decision | None:
         """Take the next step; the decision, or None when it waits for the charger (published later)."""
         step = self.ctl.step
         verb = self.ctl.begin(reading, failsafe)
         if verb != "request":
-            self._send(verb, step)
+            self._send_round(verb, step)
             return self._finish(False)
         if not self.rounds:  # real time: a grant that came since the last step, else queued (or landed)
             self._send(verb, step)
@@ -141,6 +164,7 @@ class PadLink:
         self.status_at = time.monotonic()
 
     def on_timer(self) -> None:
+        self._flush()
         now = time.monotonic()
         if self.pending_since is None or not self.busy:
             if self.ctl.mode != FLY and self.ctl.step > 0 and now - self.sent_at > RESEND:
@@ -169,3 +193,4 @@ class PadLink:
         self.pending_since = None
         self.unreachable = False
         self.granted_step = -1
+        self.unsent.clear()  # the old mission's rounds
