@@ -76,6 +76,8 @@ class PadLink:
         # lost, the round waits for it until round_timeout and every queued drone lands after pad_timeout
         # (test_a_dead_charger_lands_the_queued_drones: all landed from step 4). Kept and sent once matched.
         if self.rounds and (self.unsent or self.pub.get_subscription_count() == 0):
+            if not self.unsent:
+                self.node.get_logger().info(f"step {step}: charger_node not matched yet: its {verb} waits for it")
             c = self.ctl.c
             self.unsent.append(request_msg(verb, self.drone, float(c.mean[0]), float(c.var[0]), step))
             self._flush()
