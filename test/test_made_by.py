@@ -35,8 +35,7 @@ FILE_MADE_BY = re.compile(r"Made by `([^`]+)`")
 IMAGE = re.compile(r"!\[[^\]]*\]\(([^)\s]+\.png)\)")
 STATISTIC = re.compile(r"\b(median|mean|p50|p90|p99|error|coverage|wall|CPU)\b", re.I)
 #: Pages whose measured tables are not annotated yet, and why.
-NOT_YET = {"docs/guide/mavlink.md": "rewritten by the PX4 work in parallel (issue 22): its bridge-cycle "
-                                    "timing table (bench/bench_mavlink_bridge.py) gets its line at the merge"}
+NOT_YET: dict[str, str] = {}
 
 
 def command_problems(text: str) -> list[str]:
