@@ -112,6 +112,35 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Kinds that are not a charge: the level was set, not refilled (the fit splits the mission there).
+NOT_CHARGES = ("level drop", "battery reset", "battery swap", "gauge reset")
+
+
+def discontinuity_lines(flights, limit: int = 50) -> list[str]:
+    """The report's list of where each mission was split: charges, resets, swaps, jumps, with their times."""
+    rows = [(x, d) for x in flights for d in x.discontinuities()]
+    if not rows:
+        return []
+    lines = ["## Where the recordings were split", "",
+             "At each of these steps the level was not carried on: a charge, a landing, a battery reset or swap "
+             "logged by the autopilot, or a jump the model cannot explain (found by the fitted filter's two-sided "
+             "robust test on the innovations: `level jump` up, `level drop` down). The fit restarts its filter "
+             "there, so none of them is taken for consumption. Time: the log's event, else the first reading "
+             "after the jump, in seconds on the log's clock.", "",
+             "| recording | mission | step | time (s) | kind | reading before | after |", "|---|---|---|---|---|---|---|"]
+    def num(v) -> str:
+        return "" if v is None else f"{v:.1f}"
+
+    for x, d in rows[:limit]:
+        lines.append(f"| {x.name} | {x.index} | {d['step']} | {num(d['time_s'])} | {d['kind']} | "
+                     f"{num(d['before'])} | {num(d['after'])} |")
+    if len(rows) > limit:
+        lines.append(f"| ... {len(rows) - limit} more | | | | | | |")
+    resets = sum(d["kind"] in NOT_CHARGES for _, d in rows)
+    lines += ["", f"{len(rows)} in all, {resets} of them resets, swaps or drops (not charges).", ""]
+    return lines
+
+
 def _report(args, result, sol, what, plots: dict, params_file: Path) -> str:
     f, good, rec = result.fit, result.goodness, result.recordings
     lines = [f"# Calibration: {', '.join(map(str, args.recordings))}", "",
@@ -125,6 +154,7 @@ def _report(args, result, sol, what, plots: dict, params_file: Path) -> str:
         if len(result.flights) > 30:
             lines.append(f"| ... {len(result.flights) - 30} more | | | | |")
         lines.append("")
+    lines += discontinuity_lines(result.flights)
     lines += ["## Fitted model", "", "| parameter | config key | estimate | std. error | 95 % interval |",
               "|---|---|---|---|---|"]
     for key, sym in FIELDS:

@@ -55,6 +55,10 @@ def run(args: argparse.Namespace) -> int:
     for x in result.flights[:10]:
         print(f"  {x.name} #{x.index}: {x.steps} steps of {x.step_seconds:g} s, {x.summary()['readings']} readings, "
               f"{len(x.kinds)} charges ({describe_charges(x)})")
+        for d in x.discontinuities():
+            if d["kind"] not in ("command", "landing", "level jump"):  # resets, swaps, drops: not consumption
+                at = "" if d["time_s"] is None else f" at {d['time_s']:.1f} s"
+                print(f"    step {d['step']}{at}: {d['kind']} ({d['before']} -> {d['after']}): split there")
     if len(result.flights) > 10:
         charges = sum(len(x.kinds) for x in result.flights)
         print(f"  ... {len(result.flights) - 10} more flights ({len(result.flights)} in all, {charges} charges)")

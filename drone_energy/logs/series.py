@@ -80,6 +80,8 @@ class Flight:
     known: np.ndarray  # (steps,) bool: the amount was recorded (a command), not estimated
     kinds: dict[int, str] = field(default_factory=dict)  # step -> how its charge was found
     commanded: bool = False  # the charges come from recorded commands (nothing to detect)
+    times_ns: np.ndarray | None = None  # (steps,) receive time of each step's reading (-1: missed)
+    events_ns: dict[int, int] = field(default_factory=dict)  # step -> time of the log's own event there
 
     @property
     def steps(self) -> int:
@@ -96,12 +98,32 @@ class Flight:
                 a[k] = math.nan
         return a
 
+    def discontinuities(self) -> list[dict]:
+        """Every step where the level is not carried on (charges, resets, swaps, unexplained jumps).
+
+        `time_s`: the log's event time when it has one, else the receive time of the first
+        reading after the step (where the new level shows); seconds on the log's clock.
+        `before` / `after`: the last reading at or before the step and the first after it.
+        """
+        out = []
+        y = self.readings_
+        for k, kind in sorted(self.kinds.items()):
+            before = [i for i in range(k, -1, -1) if math.isfinite(y[i])][:1]
+            after = [i for i in range(k + 1, y.size) if math.isfinite(y[i])][:1]
+            t = self.events_ns.get(k)
+            if t is None and after and self.times_ns is not None and self.times_ns[after[0]] >= 0:
+                t = int(self.times_ns[after[0]])
+            out.append({"step": k, "kind": kind, "time_s": None if t is None else t / SEC,
+                        "before": float(y[before[0]]) if before else None,
+                        "after": float(y[after[0]]) if after else None})
+        return out
+
     def summary(self) -> dict:
         seen = np.isfinite(self.readings_)
         return {"name": self.name, "index": self.index, "source": self.source, "steps": self.steps,
                 "readings": int(seen.sum()), "missed": int((~seen).sum()),
                 "charges": {str(k): v for k, v in sorted(self.kinds.items())},
-                "start_s": self.start_ns / SEC}
+                "discontinuities": self.discontinuities(), "start_s": self.start_ns / SEC}
 
 
 @dataclass
@@ -222,19 +244,23 @@ def _flight(s: BatterySeries, group: list[_Segment], step_seconds: float, min_ju
         for i, j in zip(idx[:-1], idx[1:], strict=True):
             if y[j] - y[i] > min_jump:
                 kinds[int(j - 1)] = "level jump"
-        for t, what in s.resets:
-            k = _step_at(arrival, t)
-            if k >= 0:
-                kinds[k] = what
         ends = np.cumsum([len(g.y) for g in group])[:-1] - 1
         for k in ends:
             if kinds.get(int(k), "level jump") == "level jump":
                 kinds[int(k)] = "landing"  # what the log says beats what the levels suggest
         for k in [k for k, what in kinds.items() if what == "landing" and not rise_after(y, k, dbar) > min_jump]:
             del kinds[k]  # landed and took off again without charging
-        est = estimate_amounts(y, kinds, dbar)
+    events: dict[int, int] = {}
+    for t, what in s.resets:  # a reset or swap splits the mission there, with or without commands
+        k = _step_at(arrival, t)
+        if k >= 0 and k not in events and kinds.get(k) != "command":  # a recorded charge's amount is known
+            kinds[k], events[k] = what, t  # the first event of a step names it (a command before its effect)
+    if s.commands is None or any(not known[k] for k in kinds):
+        unknown = {k: v for k, v in kinds.items() if not known[k]}
+        est = np.where(known, est, estimate_amounts(y, unknown, dbar))
+    times = np.array(arrival + [-1] * (n - len(arrival)), dtype=np.int64)
     return Flight(s.name, index, s.source, step_seconds, group[0].start, y, est, known, kinds,
-                  commanded=s.commands is not None)
+                  commanded=s.commands is not None, times_ns=times, events_ns=events)
 
 
 def rise_after(y: np.ndarray, k: int, dbar: float) -> float:

@@ -6,8 +6,13 @@ else 100 (1 - CurrTot / BATT_CAPACITY) from the consumed mAh, else the
 voltage through the OCV curve (the belief_node's fallback; 0 V is unknown).
 Stamps are `TimeUS` (since boot). Flying intervals come from `ARM.ArmState`
 (or the ARMED / DISARMED events `EV.Id` 10 / 11): the time disarmed is on the
-ground. A received MAV_CMD_BATTERY_RESET (`MAVC.Cmd` 42651, what our bridge
-and SITL scripts send for a "charge") is a reset event.
+ground. Reset events (the fit splits the mission there,
+`drone_energy.logs.series`): a received MAV_CMD_BATTERY_RESET (`MAVC.Cmd`
+42651, what our bridge and SITL scripts send for a "charge", and what a ground
+station sends to correct the gauge or after a pack swap; up or down), a text
+message (`MSG`) matching `RESET_TEXT` (a battery reset, swap or change), and
+a fall of the battery's consumed charge `CurrTot` by more than `MAH_DROP` (its
+coulomb counter was reset: it only grows while flying).
 
 `cut` keeps the battery-relevant messages of a log (the FMT/FMTU/UNIT/MULT
 definitions and BAT, BCL, CURR, POWR, MODE, EV, ARM, MAVC, CMD, MSG, ERR,
@@ -18,6 +23,7 @@ DFReader-readable .bin to share or commit.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +37,10 @@ BATTERY_RESET = 42651
 #: ArduPilot's LogEvent ids (AP_Logger/LogStructure.h)
 EV_ARMED, EV_DISARMED = 10, 11
 US = 1000  # ns per microsecond
+#: A text message that says a battery was reset, swapped or changed.
+RESET_TEXT = re.compile(r"\bbatt(ery)?\b.*\b(reset|swap(ped)?|changed|replaced)\b", re.IGNORECASE)
+#: A fall of CurrTot larger than this (mAh) is a reset of the coulomb counter.
+MAH_DROP = 1.0
 DEFINITIONS = ("FMT", "FMTU", "UNIT", "MULT")
 KEEP = ("BAT", "BCL", "CURR", "POWR", "MODE", "EV", "ARM", "MAVC", "CMD", "MSG", "ERR", "PARM")
 
@@ -52,8 +62,10 @@ def read(path: str | Path, ocv: OcvCurve | None = None) -> list[BatterySeries]:
     arm: list[tuple[int, bool]] = []
     events: list[tuple[int, bool]] = []
     resets: list[tuple[int, str]] = []
+    consumed: dict[str, float] = {}  # battery -> last CurrTot
+    own: dict[str, list[tuple[int, str]]] = {}  # battery -> its coulomb counter's resets
     while True:
-        m = r.recv_match(type=["BAT", "BAT2", "CURR", "ARM", "EV", "MAVC", "PARM"])
+        m = r.recv_match(type=["BAT", "BAT2", "CURR", "ARM", "EV", "MAVC", "MSG", "PARM"])
         if m is None:
             break
         kind = m.get_type()
@@ -69,8 +81,17 @@ def read(path: str | Path, ocv: OcvCurve | None = None) -> list[BatterySeries]:
         elif kind == "MAVC":
             if int(m.Cmd) == BATTERY_RESET:
                 resets.append((t, "battery reset"))
+        elif kind == "MSG":
+            if RESET_TEXT.search(str(m.Message)):
+                resets.append((t, "battery reset"))
         else:
             name = f"{kind}[{int(getattr(m, 'Inst', 0))}]" if kind == "BAT" else kind
+            used = getattr(m, "CurrTot", None)
+            if used is not None:
+                last = consumed.get(name)
+                if last is not None and float(used) < last - MAH_DROP:
+                    own.setdefault(name, []).append((t, "gauge reset"))
+                consumed[name] = float(used)
             rows.setdefault(name, []).append((t, *_percent(m, capacity, ocv)))
     flying = _intervals(arm or events, r)
     out = []
@@ -81,7 +102,8 @@ def read(path: str | Path, ocv: OcvCurve | None = None) -> list[BatterySeries]:
                 rejected[why] = rejected.get(why, 0) + 1
         out.append(BatterySeries(name=f"{Path(path).name}:{name}", source="dataflash",
                                  stamps=np.array([x[0] for x in rs], dtype=np.int64),
-                                 percents=np.array([x[1] for x in rs]), flying=flying, resets=resets,
+                                 percents=np.array([x[1] for x in rs]), flying=flying,
+                                 resets=sorted(resets + own.get(name, [])),
                                  rejected=rejected))
     return out
 

@@ -10,7 +10,11 @@ open-circuit-voltage curve; the stamp is header.stamp, the receive time when
 it is zero). The vehicle's recharge commands are `<ns>/<recharge_topic>`
 (std_msgs Float32 or Float64, % points to add) when recorded. A battery whose
 `power_supply_status` says CHARGING is on the ground: those periods are not
-flying (a charge at their end).
+flying (a charge at their end). A change of `serial_number` or
+`design_capacity`, or of `capacity` by more than 10 % (`CAPACITY_CHANGE`),
+between two messages is a battery swap (a new
+pack): a reset event, the fit splits the mission there
+(`drone_energy.logs.series`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ BATTERY_TYPE = "sensor_msgs/msg/BatteryState"
 COMMAND_TYPES = ("std_msgs/msg/Float32", "std_msgs/msg/Float64")
 #: sensor_msgs/BatteryState.POWER_SUPPLY_STATUS_CHARGING
 CHARGING = 1
+#: A relative change of BatteryState.capacity beyond this between two messages is a new pack.
+CAPACITY_CHANGE = 0.1
 
 
 def _namespace(topic: str) -> str:
@@ -51,7 +57,8 @@ def read(path: str | Path, battery_topic: str | None = None, recharge_topic: str
         c = recharge_topic if recharge_topic.startswith("/") else f"{_namespace(b).rstrip('/')}/{recharge_topic}"
         if topics.get(c) in COMMAND_TYPES:
             cmd_of[b] = c
-    rows: dict[str, dict] = {b: {"stamps": [], "pct": [], "arr": [], "status": [], "rej": {}} for b in batteries}
+    rows: dict[str, dict] = {b: {"stamps": [], "pct": [], "arr": [], "status": [], "rej": {}, "pack": [], "resets": []}
+                             for b in batteries}
     cmds: dict[str, list[tuple[int, float]]] = {c: [] for c in cmd_of.values()}
     for rec, msg in reader.messages([*batteries, *cmds]):
         if rec.topic in cmds:
@@ -63,6 +70,10 @@ def read(path: str | Path, battery_topic: str | None = None, recharge_topic: str
         row["pct"].append(float("nan") if r.percent is None else r.percent)
         row["arr"].append(rec.log_time)
         row["status"].append(int(msg.power_supply_status))
+        pack = _pack(msg)
+        if row["pack"] and _new_pack(row["pack"][-1], pack):
+            row["resets"].append((rec.log_time, "battery swap"))
+        row["pack"].append(pack)
         if r.reason is not None:
             row["rej"][r.reason] = row["rej"].get(r.reason, 0) + 1
     out = []
@@ -73,8 +84,24 @@ def read(path: str | Path, battery_topic: str | None = None, recharge_topic: str
         out.append(BatterySeries(
             name=_namespace(b), source=f"rosbag {Path(path).name}:{b}", stamps=row["stamps"], percents=row["pct"],
             arrival=row["arr"], commands=cmds[cmd_of[b]] if b in cmd_of else None,
-            flying=_not_charging(row["arr"], row["status"]), rejected=row["rej"]))
+            flying=_not_charging(row["arr"], row["status"]), resets=row["resets"], rejected=row["rej"]))
     return out
+
+
+def _pack(msg) -> tuple[str, float, float]:
+    """What identifies the pack: serial number, capacity, design capacity (NaN / empty: not reported)."""
+    return (str(msg.serial_number), float(msg.capacity), float(msg.design_capacity))
+
+
+def _new_pack(old: tuple[str, float, float], new: tuple[str, float, float]) -> bool:
+    """A reported identity changed (a field reported in both messages and different)."""
+    if old[0] and new[0] and old[0] != new[0]:
+        return True
+    # design capacity: any change (NaN and 0 mean unknown); the measured capacity a smart battery
+    # re-learns drifts slowly, so only a change beyond CAPACITY_CHANGE is a new pack
+    if old[2] > 0 and new[2] > 0 and old[2] != new[2]:
+        return True
+    return old[1] > 0 and new[1] > 0 and abs(new[1] - old[1]) > CAPACITY_CHANGE * old[1]
 
 
 def _not_charging(times: list[int], status: list[int]) -> list[tuple[int, int]] | None:

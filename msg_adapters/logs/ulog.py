@@ -5,8 +5,10 @@ unknown, then `voltage_v` through the OCV curve, as the belief_node's
 fallback), stamped with the log's `timestamp` (microseconds since boot).
 Flying intervals come from `vehicle_status.arming_state` (ARMED = 2): the
 time disarmed is on the ground, its end a landing (a charge when the level
-rose). A battery swap (`connected` going from false to true) is a reset
-event.
+rose). Reset events (the fit splits the mission there, `drone_energy.logs.series`):
+a battery swap (`connected` going from false to true, or a change of
+`serial_number` or `capacity`: a new pack) and a gauge reset (`discharged_mah`
+falling by more than `MAH_DROP`: the coulomb counter restarted).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from msg_adapters.battery import OcvCurve, decode_percent
 #: vehicle_status.arming_state of an armed vehicle (PX4's vehicle_status_s::ARMING_STATE_ARMED).
 ARMED = 2
 US = 1000  # ns per microsecond
+#: A fall of discharged_mah larger than this (mAh; it only grows while flying) is a reset of the counter.
+MAH_DROP = 1.0
 
 
 def _field(data: dict, *names: str) -> np.ndarray | None:
@@ -74,12 +78,29 @@ def read(path: str | Path, ocv: OcvCurve | None = None) -> list[BatterySeries]:
             pct.append(math.nan if value is None else value)
             if reason is not None:
                 rejected[reason] = rejected.get(reason, 0) + 1
-        resets = []
-        connected = _field(d.data, "connected")
-        if connected is not None:
-            c = connected.astype(bool)
-            resets = [(int(t[i]) * US, "battery swap") for i in range(1, c.size) if c[i] and not c[i - 1]]
+        resets = _resets(d.data, t)
         out.append(BatterySeries(name=f"{Path(path).name}:battery_status[{d.multi_id}]", source="ulog",
                                  stamps=t * US, percents=np.array(pct), flying=flying, resets=resets,
                                  rejected=rejected))
     return out
+
+
+def _resets(data: dict, t: np.ndarray) -> list[tuple[int, str]]:
+    """(time ns, what) of the pack swaps and gauge resets a battery_status instance shows (module doc)."""
+    out: dict[int, str] = {}
+    connected = _field(data, "connected")
+    if connected is not None:
+        c = connected.astype(bool)
+        out.update({i: "battery swap" for i in range(1, c.size) if c[i] and not c[i - 1]})
+    for name in ("serial_number", "capacity"):
+        v = _field(data, name)
+        if v is not None:
+            # a new pack: the field changed between two readings of a connected battery (0 = not reported)
+            out.update({i: "battery swap" for i in range(1, v.size) if v[i] != v[i - 1] and v[i] != 0 and v[i - 1] != 0})
+    mah = _field(data, "discharged_mah")
+    if mah is not None:
+        m = mah.astype(float)
+        for i in range(1, m.size):
+            if m[i] < m[i - 1] - MAH_DROP and i not in out:
+                out[i] = "gauge reset"
+    return [(int(t[i]) * US, what) for i, what in sorted(out.items())]
