@@ -83,8 +83,13 @@ def simulate(drones: int, steps: int, seed: int, params: ModelParams = TRUE, los
 
 
 def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_seconds: float = 10.0,
-                      storage: str = "mcap") -> Path:
-    """Write the simulated mission as a rosbag2 bag (storage mcap or sqlite3) with the rosbags library (not our writer)."""
+                      storage: str = "mcap", swaps: dict[int, tuple[int, float]] | None = None) -> Path:
+    """Write the simulated mission as a rosbag2 bag (storage mcap or sqlite3) with the rosbags library (not our writer).
+
+    `swaps`: drone -> (step, % points): from that step on the drone flies another pack (serial_number
+    "pack-1" instead of "pack-0") whose readings differ by that much (a swap in a stop that is no step).
+    """
+    swaps = swaps or {}
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -106,13 +111,20 @@ def write_rosbags_bag(path: Path, sim: Simulated, commands: bool = True, step_se
                 stamp = T0 + k * period
                 if sim.kinds[i, k] != NOT_SENT:
                     sec, nsec = divmod(stamp, 1_000_000_000)
+                    swapped = i in swaps and k >= swaps[i][0]
+                    pct, volt = float(sim.percentage[i, k]), float(sim.voltage[i, k])
+                    if swapped and pct >= 0:  # NaN stays unknown
+                        pct = float(np.float32(min(max(pct + swaps[i][1] / 100, 0.0), 1.0)))
+                    elif swapped and pct < 0:  # voltage only: the other pack's voltage is not simulated: unknown
+                        pct, volt = math.nan, 0.0
                     msg = T[battery](
                         header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
                                                         frame_id=f"drone_{i}"),
-                        voltage=float(sim.voltage[i, k]), temperature=math.nan, current=math.nan, charge=math.nan,
-                        capacity=math.nan, design_capacity=math.nan, percentage=float(sim.percentage[i, k]),
+                        voltage=volt, temperature=math.nan, current=math.nan, charge=math.nan,
+                        capacity=math.nan, design_capacity=math.nan, percentage=pct,
                         power_supply_status=2, power_supply_health=1, power_supply_technology=3, present=True,
-                        cell_voltage=empty, cell_temperature=empty, location="", serial_number="")
+                        cell_voltage=empty, cell_temperature=empty, location="",
+                        serial_number=f"pack-{int(swapped)}" if i in swaps else "")
                     w.write(conns[i, "b"], stamp + 2_000_000, ts.serialize_cdr(msg, battery))
                 if commands:
                     cmd = T[f32](data=float(np.float32(sim.trajectory.action[i, k])))

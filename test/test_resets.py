@@ -145,3 +145,32 @@ def test_sitl_log_with_in_flight_resets_fits_as_the_log_without_them(tmp_path, l
     for k in KEYS:  # sigma_eta of this smooth gauge is at its bound 0 (no SE): compared within 0.01 % points
         se = a.stderr[k] if np.isfinite(a.stderr[k]) else 0.01
         assert abs(a.estimates[k] - b.estimates[k]) < se, (k, a.estimates, b.estimates)
+
+
+def test_rosbags_bag_with_pack_swaps_splits_there_and_fits_as_without(tmp_path):
+    """A bag written by the rosbags library, with recorded commands; five drones swap to a pack 15 % lower."""
+    from logdata import NOT_SENT, simulate, write_rosbags_bag
+
+    from drone_energy.commands.calibrate import discontinuity_lines
+    from msg_adapters import logs
+
+    sim = simulate(20, 50, seed=11)
+    swaps = {i: (25, -15.0) for i in range(5)}
+    opts = logs.ReadOptions(step_seconds=10.0)
+    plain = logs.load([write_rosbags_bag(tmp_path / "plain", sim)], opts)
+    swapped = logs.load([write_rosbags_bag(tmp_path / "swapped", sim, swaps=swaps)], opts)
+    for f in swapped:
+        i = int(f.name.rsplit("_", 1)[1])
+        # the step of the last message before the new pack's first (anywhere between: the same likelihood)
+        first = next(k for k in range(25, 50) if sim.kinds[i, k] != NOT_SENT)
+        at = max(k for k in range(first) if sim.kinds[i, k] != NOT_SENT)  # the last reading before it
+        want = {at: "battery swap"} if i in swaps else {}
+        assert {k: v for k, v in f.kinds.items() if v != "command"} == want, f.name
+    (d,) = [d for d in swapped[0].discontinuities() if d["kind"] == "battery swap"]
+    assert abs(d["time_s"] - (1_750_000_000 + 25 * 10.0 + 0.002)) < 1e-6  # the message of the new pack
+    a, _, _ = fit_flights(plain)
+    b, _, _ = fit_flights(swapped)
+    for k in KEYS:
+        assert abs(a.estimates[k] - b.estimates[k]) < a.stderr[k], (k, a.estimates, b.estimates)
+    report = "\n".join(discontinuity_lines(swapped))
+    assert "## Where the recordings were split" in report and report.count("| battery swap |") == 5

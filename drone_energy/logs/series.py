@@ -253,8 +253,9 @@ def _flight(s: BatterySeries, group: list[_Segment], step_seconds: float, min_ju
     events: dict[int, int] = {}
     for t, what in s.resets:  # a reset or swap splits the mission there, with or without commands
         k = _step_at(arrival, t)
-        if k >= 0 and k not in events and kinds.get(k) != "command":  # a recorded charge's amount is known
-            kinds[k], events[k] = what, t  # the first event of a step names it (a command before its effect)
+        if k >= 0 and k not in events:  # the first event of a step names it (a command before its effect)
+            kinds[k], events[k] = what, t
+            known[k] = False  # a charge commanded there no longer says the level after: a new pack or gauge does
     if s.commands is None or any(not known[k] for k in kinds):
         unknown = {k: v for k, v in kinds.items() if not known[k]}
         est = np.where(known, est, estimate_amounts(y, unknown, dbar))

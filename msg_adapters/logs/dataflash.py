@@ -90,7 +90,7 @@ def read(path: str | Path, ocv: OcvCurve | None = None) -> list[BatterySeries]:
             if used is not None:
                 last = consumed.get(name)
                 if last is not None and float(used) < last - MAH_DROP:
-                    own.setdefault(name, []).append((t, "gauge reset"))
+                    own.setdefault(name, []).append((t - 1, "gauge reset"))  # just before the reading that shows it
                 consumed[name] = float(used)
             rows.setdefault(name, []).append((t, *_percent(m, capacity, ocv)))
     flying = _intervals(arm or events, r)

@@ -72,7 +72,7 @@ def read(path: str | Path, battery_topic: str | None = None, recharge_topic: str
         row["status"].append(int(msg.power_supply_status))
         pack = _pack(msg)
         if row["pack"] and _new_pack(row["pack"][-1], pack):
-            row["resets"].append((rec.log_time, "battery swap"))
+            row["resets"].append((rec.log_time - 1, "battery swap"))  # just before the new pack's first reading
         row["pack"].append(pack)
         if r.reason is not None:
             row["rej"][r.reason] = row["rej"].get(r.reason, 0) + 1

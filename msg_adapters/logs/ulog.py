@@ -103,4 +103,4 @@ def _resets(data: dict, t: np.ndarray) -> list[tuple[int, str]]:
         for i in range(1, m.size):
             if m[i] < m[i - 1] - MAH_DROP and i not in out:
                 out[i] = "gauge reset"
-    return [(int(t[i]) * US, what) for i, what in sorted(out.items())]
+    return [(int(t[i]) * US - 1, what) for i, what in sorted(out.items())]  # just before the reading that shows it
