@@ -174,3 +174,18 @@ def test_rosbags_bag_with_pack_swaps_splits_there_and_fits_as_without(tmp_path):
         assert abs(a.estimates[k] - b.estimates[k]) < a.stderr[k], (k, a.estimates, b.estimates)
     report = "\n".join(discontinuity_lines(swapped))
     assert "## Where the recordings were split" in report and report.count("| battery swap |") == 5
+
+
+def test_ulog_and_dataflash_reset_fields():
+    """ULog battery_status: connected again, a new serial or capacity, discharged_mah falling; MSG texts."""
+    from msg_adapters.logs import dataflash, ulog
+
+    t = np.arange(8, dtype=np.int64) * 1_000_000
+    data = {"connected": np.array([1, 1, 0, 1, 1, 1, 1, 1]), "serial_number": np.array([7, 7, 0, 0, 9, 9, 9, 9]),
+            "capacity": np.array([5000] * 8), "discharged_mah": np.array([10, 20, 20, 0, 5, 15, 3, 13.0])}
+    got = ulog._resets(data, t)
+    assert got == [(3_000_000_000 - 1, "battery swap"), (4_000_000_000 - 1, "battery swap"),
+                   (6_000_000_000 - 1, "gauge reset")]
+    assert ulog._resets({"discharged_mah": np.array([1.0, 2.0, 2.5])}, t[:3]) == []
+    assert dataflash.RESET_TEXT.search("Battery 1 reset to 80%") and dataflash.RESET_TEXT.search("batt swapped")
+    assert not dataflash.RESET_TEXT.search("Battery failsafe") and not dataflash.RESET_TEXT.search("EKF3 reset yaw")

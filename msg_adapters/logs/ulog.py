@@ -95,8 +95,12 @@ def _resets(data: dict, t: np.ndarray) -> list[tuple[int, str]]:
     for name in ("serial_number", "capacity"):
         v = _field(data, name)
         if v is not None:
-            # a new pack: the field changed between two readings of a connected battery (0 = not reported)
-            out.update({i: "battery swap" for i in range(1, v.size) if v[i] != v[i - 1] and v[i] != 0 and v[i - 1] != 0})
+            last = 0  # a new pack: the field differs from its last reported value (0 = not reported)
+            for i in range(v.size):
+                if v[i] != 0:
+                    if last != 0 and v[i] != last:
+                        out[i] = "battery swap"
+                    last = v[i]
     mah = _field(data, "discharged_mah")
     if mah is not None:
         m = mah.astype(float)
