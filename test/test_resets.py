@@ -97,7 +97,7 @@ def with_resets(src: Path, dst: Path, resets=SITL_RESETS, logged: bool = True) -
     r = DFReader.DFReader_binary(str(src), zero_time_base=True)
     bat, mavc = r.name_to_id["BAT"], r.name_to_id["MAVC"]
     fb, fm = r.formats[bat], r.formats[mavc]
-    capacity = 3300.0  # BATT_CAPACITY of the SITL run (the log's PARM)
+    capacity = 2000.0  # BATT_CAPACITY of the SITL run (the log's PARM)
     col = {c: i for i, c in enumerate(fb.columns)}
     spans = sorted((ofs, mid) for mid, at in enumerate(r.offsets) for ofs in at)
     template = r.data_map[r.offsets[mavc][0]:r.offsets[mavc][0] + fm.len]
@@ -142,6 +142,10 @@ def test_sitl_log_with_in_flight_resets_fits_as_the_log_without_them(tmp_path, l
         else:  # the level alone: up, the coulomb counter fell (CurrTot); down, the fitted filter's drop test
             near = [k for s, k in marks.items() if t <= s <= t + 10.5]
             assert near == (["level drop"] if d < 0 else ["gauge reset"]), (t, marks)
+    # the autopilot's own coulomb counter: CurrTot's rise over each armed interval / BATT_CAPACITY, per 10 s
+    counted = coulomb_rate(SITL)
+    lo, hi = b.interval("mean_consumption")
+    assert abs(b.estimates["mean_consumption"] / counted - 1) < 0.15 and lo <= counted <= hi, (counted, lo, hi)
     for k in KEYS:  # sigma_eta of this smooth gauge is at its bound 0 (no SE): compared within 0.01 % points
         se = a.stderr[k] if np.isfinite(a.stderr[k]) else 0.01
         assert abs(a.estimates[k] - b.estimates[k]) < se, (k, a.estimates, b.estimates)
@@ -189,3 +193,25 @@ def test_ulog_and_dataflash_reset_fields():
     assert ulog._resets({"discharged_mah": np.array([1.0, 2.0, 2.5])}, t[:3]) == []
     assert dataflash.RESET_TEXT.search("Battery 1 reset to 80%") and dataflash.RESET_TEXT.search("batt swapped")
     assert not dataflash.RESET_TEXT.search("Battery failsafe") and not dataflash.RESET_TEXT.search("EKF3 reset yaw")
+
+
+def coulomb_rate(path: Path, step_seconds: float = 10.0) -> float:
+    """% of BATT_CAPACITY the autopilot's CurrTot counted per step while armed (all flights of the log)."""
+    from pymavlink import DFReader
+
+    r = DFReader.DFReader_binary(str(path), zero_time_base=True)
+    capacity, arm, bat = None, [], []
+    while (m := r.recv_match(type=["BAT", "ARM", "PARM"])) is not None:
+        if m.get_type() == "PARM" and m.Name == "BATT_CAPACITY":
+            capacity = float(m.Value)
+        elif m.get_type() == "ARM":
+            arm.append((m.TimeUS, bool(m.ArmState)))
+        elif m.get_type() == "BAT":
+            bat.append((m.TimeUS, float(m.CurrTot)))
+    used = seconds = 0.0
+    for (a, up), (b, down) in zip(arm[::2], arm[1::2], strict=True):
+        assert up and not down
+        xs = [x for x in bat if a <= x[0] < b]
+        used += xs[-1][1] - xs[0][1]
+        seconds += (xs[-1][0] - xs[0][0]) / 1e6
+    return used / capacity * 100 / seconds * step_seconds
