@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
         for d in x.discontinuities():
             if d["kind"] not in ("command", "landing", "level jump"):  # resets, swaps, drops: not consumption
                 at = "" if d["time_s"] is None else f" at {d['time_s']:.1f} s"
-                print(f"    step {d['step']}{at}: {d['kind']} ({d['before']} -> {d['after']}): split there")
+                levels = " -> ".join("?" if v is None else f"{v:.1f}" for v in (d["before"], d["after"]))
+                print(f"    step {d['step']}{at}: {d['kind']} ({levels} %): split there")
     if len(result.flights) > 10:
         charges = sum(len(x.kinds) for x in result.flights)
         print(f"  ... {len(result.flights) - 10} more flights ({len(result.flights)} in all, {charges} charges)")
