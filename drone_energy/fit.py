@@ -1,7 +1,7 @@
 """Maximum-likelihood estimates of the model's noise parameters from missions.
 
 Data: per drone, the readings y_t (NaN where missed or rejected) and the
-charges a_t actually commanded, on the step grid of SPEC.md section 1. In the
+charges a_t actually commanded, on the step grid of docs/concepts/model.md. In the
 linear-Gaussian model (the floor at 0 ignored: a mission whose battery hits 0
 violates it)
 

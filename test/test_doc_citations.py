@@ -17,9 +17,8 @@ SELF = Path(__file__).resolve()
 SPEC = "SPEC" + ".md"  # spelled apart so that this file does not cite it
 PATH = re.compile(r"\bdocs/[\w/.-]+?\.md\b")
 SECTION = re.compile(r"\b(docs/[\w/.-]+?\.md|README(?:\.md)?),? \\?\"([^\"\\]+)\\?\"")
-#: Files other branches were editing when these checks were added, with the citations they still hold; the
-#: integrator fixes them after merging and empties this (the test fails once a file listed here is clean).
-PENDING_SPEC = {"drone_energy/fit.py"}
+#: Files that may still cite SPEC.md, with a reason each (none: every module cites docs/concepts/).
+PENDING_SPEC: set[str] = set()
 
 
 def sources() -> dict[str, str]:
