@@ -69,6 +69,9 @@ from msg_adapters.battery import (
 from msg_adapters.qos import SIM_BATTERY_QOS, START_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, true_level_msg
 
+#: Seconds before an unanswered reset_mission request is asked again (a lost service answer; `_resend_resets`).
+RESET_RESEND_S = 2.0
+
 PARAMETERS: tuple[Param, ...] = (
     Param("drones", 3, "number of drones; drone i lives in namespace <namespace_prefix><i>", at_least(1)),
     Param("namespace_prefix", "/drone_", "namespace prefix of the drones"),
@@ -164,6 +167,8 @@ class SimNode(Node):
         self.readings = np.zeros(self.n)
         self.state = "waiting"
         self.deadline = time.monotonic() + p["wait_for_nodes"]
+        self.reset_sent_at = 0.0
+        self.reset_resent = 0  # reset_mission requests asked again (their answer had not come in RESET_RESEND_S)
         self.reset_futures: list = []
         self.done = False
         self.exit_code = 0
@@ -212,6 +217,18 @@ class SimNode(Node):
                 f"{self.belief_subs[i].get_publisher_count()}/1, reset service "
                 f"{'ready' if self.reset_clients[i].service_is_ready() else 'not ready'}")
 
+    def _resend_resets(self, now: float) -> None:
+        """Ask again the drones whose reset_mission answer has not come. A service answer can be lost: the
+        server's reply writer may not have matched the client's reply reader yet (seen over a discovery server:
+        "failed to send response (timeout)" in the drone's log, and the sim waited for good). A second reset
+        before step 0 is harmless: the node is at step 0 either way."""
+        for i, f in enumerate(self.reset_futures):
+            if not f.done():
+                self.reset_clients[i].remove_pending_request(f)
+                self.reset_futures[i] = self.reset_clients[i].call_async(Trigger.Request())
+                self.reset_resent += 1
+        self.reset_sent_at = now
+
     def on_tick(self) -> None:
         now = time.monotonic()
         if self.state in ("waiting", "resetting") and now - getattr(self, "_told", 0.0) > 10.0:
@@ -222,6 +239,7 @@ class SimNode(Node):
             if not missing and self.go:
                 if self.reset_nodes:
                     self.reset_futures = [c.call_async(Trigger.Request()) for c in self.reset_clients]
+                    self.reset_sent_at = now
                     self.state = "resetting"
                 else:
                     self._start()
@@ -243,6 +261,8 @@ class SimNode(Node):
                 self.get_logger().error("reset_mission calls timed out")
                 self.exit_code = 1
                 self.done = True
+            elif now - self.reset_sent_at > RESET_RESEND_S:
+                self._resend_resets(now)
         elif self.state == "ending":
             if all(f.done() for f in self.end_futures) or now > self.end_deadline:
                 self._finish()
@@ -396,7 +416,8 @@ class SimNode(Node):
                 row.update(wait_steps=int(p.wait_steps[i]), pad_steps=int(p.pad_steps[i]))
         self.result = {"seed": self.seed, "drones": self.n, "steps": p.steps, "mode": self.mode,
                        "model_hash": self.params.hash(), "mean_discounted_cost": float(p.discounted.mean()),
-                       "resent_readings": self.resent, "resent_steps": self.resent_steps,
+                       "resent_readings": self.resent, "reset_requests_resent": self.reset_resent,
+                       "resent_steps": self.resent_steps,
                        "step_period": self.period_ns / 1e9, "step_opened": self.opened,
                        "step_published": self.published, "step_closed": self.closed, "per_drone": drones}
         lines = [f"mission done: {self.n} drones, {p.steps} steps, seed {self.seed}",

@@ -14,6 +14,8 @@ import time
 import numpy as np
 import pytest
 import rclpy
+import rclpy.task
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from ros_probe import spin_until
@@ -28,7 +30,7 @@ from drone_energy.pads.onboard import PadDecision
 from msg_adapters.battery import OcvCurve, gauge_fraction
 from msg_adapters.qos import START_QOS
 from msg_adapters.runtime import belief_msg
-from sim.sim_node import SimNode
+from sim.sim_node import RESET_RESEND_S, SimNode
 
 SEC = 1_000_000_000
 
@@ -127,6 +129,29 @@ def test_reset_nodes_calls_each_drones_reset_mission_before_step_0(world, reset_
     world.wait(lambda: other.belief_subs[0].get_publisher_count() and other.battery_pubs[0].get_subscription_count(),
                what="the second drone's endpoints")
     assert other._ready(0) == (not reset_nodes)
+
+
+def test_a_lost_reset_mission_answer_is_asked_again(world):
+    """A drone that handled the reset but whose answer never reached the sim (a reply writer not matched yet,
+    "failed to send response (timeout)" over a discovery server) must not hold start-up for good: the sim asks
+    again after RESET_RESEND_S and starts on the second answer."""
+    calls = []
+    never = rclpy.task.Future()  # the first request's answer is never sent
+
+    async def reset(req, res):
+        calls.append(time.monotonic())
+        if len(calls) == 1:
+            await never
+        res.success = True
+        return res
+
+    sim = world.sim(drones=1)
+    world.drone("/drone_0", reset=False)
+    # reentrant: the second request runs while the first still waits (a mutually exclusive group would hold it)
+    world.helper.create_service(Trigger, "/drone_0/reset_mission", reset, callback_group=ReentrantCallbackGroup())
+    world.wait(lambda: sim.state == "running", timeout=18.0, what="step 0 after a lost answer")
+    assert len(calls) == 2 and calls[1] - calls[0] >= RESET_RESEND_S * 0.9
+    assert sim.reset_resent == 1
 
 
 def test_start_topic_holds_step_0_until_its_message(world):
