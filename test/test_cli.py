@@ -59,3 +59,15 @@ def test_bad_policy_file_is_one_line_error(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
     r = run(["evaluate", "--policy", "static:80,10", "--episodes", "10"])
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_a_reader_that_goes_away_stops_the_command_quietly():
+    """`drone-energy solve --json | head -c 10`: the pipe closes before the output is written. The command stops
+    with 141 (128 + SIGPIPE, as a shell reports a Unix tool killed by it) and no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "drone_energy.cli", "solve", "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first write
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
