@@ -28,5 +28,12 @@ TRUTH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=Re
 START_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+#: belief_node -> <ns>/belief: the belief and decision of each step, kept like the sim's topics so that a
+#: reader that matches the writer late (the swarm monitor, a recorder) still gets the first steps (a monitor
+#: missed a drone's step 0 and 1 this way, 1 run in about 10). Depth 50 as before; volatile readers (the sim,
+#: `ros2 topic echo`) stay compatible.
+BELIEF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: The sim's topics by name (the part after the namespace), for readers that subscribe before the sim exists.
 SIM_TOPIC_QOS = {"battery_state": SIM_BATTERY_QOS, "true_level": TRUTH_QOS}

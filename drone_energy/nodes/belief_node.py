@@ -52,6 +52,7 @@ from msg_adapters.battery import (
     OcvCurve,
     read_battery_state,
 )
+from msg_adapters.qos import BELIEF_QOS
 from msg_adapters.runtime import belief_msg, diagnostic_status
 
 #: Every parameter, typed by its default; config/belief_node.yaml is generated from it
@@ -171,7 +172,7 @@ class BeliefNode(Node):
         else:
             qos = QoSProfile(depth=p["qos_depth"])
         self.cmd_pub = self.create_publisher(Float32, "recharge_cmd", 10)
-        self.belief_pub = self.create_publisher(Float64MultiArray, "belief", 50)
+        self.belief_pub = self.create_publisher(Float64MultiArray, "belief", BELIEF_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(BatteryState, "battery_state", self.on_battery, qos)
         self.create_service(Trigger, "reset_mission", self.on_reset)

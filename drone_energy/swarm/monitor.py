@@ -46,7 +46,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Empty, Float64MultiArray
 
 from drone_energy.swarm.options import PREFIX, START_TOPIC
-from msg_adapters.qos import SIM_BATTERY_QOS, START_QOS, TRUTH_QOS
+from msg_adapters.qos import BELIEF_QOS, SIM_BATTERY_QOS, START_QOS, TRUTH_QOS
 from msg_adapters.runtime import parse_belief, parse_true_level
 
 #: How often the graph is checked while the runner waits for it (s).
@@ -73,7 +73,8 @@ class MonitorNode(Node):
         # An absolute topic (the charger's /pads/*) is the swarm's: one entry, drone -1.
         self.pending: list[tuple[int, str]] = [(-1, t) for t in want if t.startswith("/")] + [
             (i, t) for i in range(n) for t in (*(t for t in want if not t.startswith("/")), "")]
-        deep = QoSProfile(depth=1000)
+        # transient local: a belief published before its writer matched us still arrives (msg_adapters/qos.py)
+        deep = QoSProfile(depth=1000, durability=BELIEF_QOS.durability)
         self.announcers = []
         self.belief_subs = []
         for i in range(n):
