@@ -14,6 +14,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 
+from msg_adapters.qos import BELIEF_QOS
+
 LIB = Path(sys.prefix) / "lib" / "drone_energy"  # what `ros2 run drone_energy <exe>` runs
 
 
@@ -58,3 +60,8 @@ class RosProbe:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+#: A test's reader of a belief_node's `belief`: transient local like the writer (msg_adapters/qos.py), so the
+#: first beliefs reach it even when it matches the writer after they were published.
+BELIEF_READER_QOS = QoSProfile(depth=100, durability=BELIEF_QOS.durability)

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
-from ros_probe import exe
+from ros_probe import BELIEF_READER_QOS, exe
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
@@ -46,7 +46,7 @@ class Driver:
             args += ["-p", p]
         self.node = procs.start(args)
         self.pub = probe.node.create_publisher(BatteryState, f"{ns}/battery_state", QoSProfile(depth=100))
-        self.beliefs = probe.collect(Float64MultiArray, f"{ns}/belief")
+        self.beliefs = probe.collect(Float64MultiArray, f"{ns}/belief", BELIEF_READER_QOS)
         self.diags = probe.collect(DiagnosticArray, "/diagnostics")
         probe.wait(lambda: self.pub.get_subscription_count() and probe.node.count_publishers(f"{ns}/belief"), 30,
                    "belief_node to come up")

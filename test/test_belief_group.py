@@ -9,6 +9,7 @@ from __future__ import annotations
 import signal
 import sys
 
+from ros_probe import BELIEF_READER_QOS
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
@@ -34,7 +35,7 @@ def test_wait_subscribers_and_crash_after_together_both_take_effect(procs, probe
                      "--prefix", prefix, "--wait-subscribers", "2", "--crash-after", "0",
                      "--ros-args", "-p", "policy:=static:20,80"])
     node = probe.node
-    first = probe.collect(Float64MultiArray, f"{prefix}0/belief")
+    first = probe.collect(Float64MultiArray, f"{prefix}0/belief", BELIEF_READER_QOS)
     battery = node.create_publisher(BatteryState, f"{prefix}0/battery_state", SIM_BATTERY_QOS)
     probe.wait(lambda: battery.get_subscription_count() >= 1, timeout=60.0, what="the node's battery_state subscriber")
     probe.wait(lambda: node.count_publishers(f"{prefix}0/belief") >= 1, timeout=60.0, what="the node's belief publisher")

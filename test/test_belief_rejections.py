@@ -24,7 +24,7 @@ from belief_harness import SEC, battery
 from belief_harness import belief_node as in_process
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile
-from ros_probe import exe
+from ros_probe import BELIEF_READER_QOS, exe
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
@@ -50,7 +50,7 @@ def test_a_stale_reading_over_ros_leaves_its_step_predict_only(probe, procs):
                         "-p", "battery_qos:=default", "-p", "step_period:=1.0", "-p", "max_age:=1.0",
                         "-p", "miss_after:=0.0", "-p", "max_lead_steps:=10.0", "-p", "diagnostics_period:=0.2"])
     pub = probe.node.create_publisher(BatteryState, "/stale/battery_state", QoSProfile(depth=10))
-    beliefs = probe.collect(Float64MultiArray, "/stale/belief")
+    beliefs = probe.collect(Float64MultiArray, "/stale/belief", BELIEF_READER_QOS)
     diags = probe.collect(DiagnosticArray, "/diagnostics")
     probe.wait(lambda: pub.get_subscription_count() and probe.node.count_publishers("/stale/belief"), 30,
                "belief_node to come up")

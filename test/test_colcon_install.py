@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
 from rclpy.qos import QoSProfile
-from ros_probe import RosProbe
+from ros_probe import BELIEF_READER_QOS, RosProbe
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 
@@ -83,7 +83,7 @@ def test_colcon_install_has_the_ros2_run_layout_and_the_node_answers(colcon_inst
     probe = RosProbe(wait_until)
     try:
         pub = probe.node.create_publisher(BatteryState, "/drone_7/battery_state", QoSProfile(depth=10))
-        beliefs = probe.collect(Float64MultiArray, "/drone_7/belief")
+        beliefs = probe.collect(Float64MultiArray, "/drone_7/belief", BELIEF_READER_QOS)
         cmds = probe.collect(Float32, "/drone_7/recharge_cmd")
         probe.wait(lambda: pub.get_subscription_count() and probe.node.count_publishers("/drone_7/recharge_cmd"),
                    30, "the installed belief_node")

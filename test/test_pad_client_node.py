@@ -9,7 +9,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import QoSProfile
-from ros_probe import exe
+from ros_probe import BELIEF_READER_QOS, exe
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
@@ -34,7 +34,7 @@ class Drone:
         self.probe = probe
         self.node = procs.start(args)
         self.pub = probe.node.create_publisher(BatteryState, "/drone_0/battery_state", QoSProfile(depth=100))
-        self.beliefs = probe.collect(Float64MultiArray, "/drone_0/belief")
+        self.beliefs = probe.collect(Float64MultiArray, "/drone_0/belief", BELIEF_READER_QOS)
         self.diags = probe.collect(DiagnosticArray, "/diagnostics")
         probe.wait(lambda: self.pub.get_subscription_count() > 0, 30, "belief_node up")
         self.k = 0

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import QoSProfile
-from ros_probe import exe
+from ros_probe import BELIEF_READER_QOS, exe
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -61,7 +61,7 @@ def test_decisions_equal_the_core_bit_for_bit_and_every_bad_reading_is_counted(p
     node = start_belief_node(procs, "/drone_0", "battery_qos:=default", "miss_after:=0.0", "max_lead_steps:=0.0",
                              "diagnostics_period:=0.2")
     pub = probe.node.create_publisher(BatteryState, "/drone_0/battery_state", QoSProfile(depth=100))
-    beliefs = probe.collect(Float64MultiArray, "/drone_0/belief")
+    beliefs = probe.collect(Float64MultiArray, "/drone_0/belief", BELIEF_READER_QOS)
     cmds = probe.collect(Float32, "/drone_0/recharge_cmd")
     diags = probe.collect(DiagnosticArray, "/diagnostics")
     probe.wait(lambda: pub.get_subscription_count() and probe.node.count_publishers("/drone_0/belief")
@@ -143,7 +143,7 @@ def test_silence_failsafe_watchdog_and_reset_service(probe, procs):
     node = start_belief_node(procs, "/drone_3", "battery_qos:=default", "step_period:=0.1", "miss_after:=1.5", "silence_steps:=4",
                              "policy:=static:30,80", "diagnostics_period:=0.1")
     pub = probe.node.create_publisher(BatteryState, "/drone_3/battery_state", 10)
-    beliefs = probe.collect(Float64MultiArray, "/drone_3/belief")
+    beliefs = probe.collect(Float64MultiArray, "/drone_3/belief", BELIEF_READER_QOS)
     diags = probe.collect(DiagnosticArray, "/diagnostics")
     reset = probe.node.create_client(Trigger, "/drone_3/reset_mission")
     probe.wait(lambda: pub.get_subscription_count() and reset.service_is_ready(), 30, "belief_node to come up")

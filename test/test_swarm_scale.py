@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 import xml.etree.ElementTree as ET
 
+from ros_probe import BELIEF_READER_QOS
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 
@@ -46,7 +47,7 @@ def test_lean_group_nodes_have_only_their_drones_endpoints_and_decide(procs, pro
         services, pubs = endpoints(i)
         assert services == {f"{prefix}{i}/reset_mission"}, services
         assert "/rosout" not in pubs, pubs
-    beliefs = probe.collect(Float64MultiArray, f"{prefix}4/belief")
+    beliefs = probe.collect(Float64MultiArray, f"{prefix}4/belief", BELIEF_READER_QOS)
     battery = node.create_publisher(BatteryState, f"{prefix}4/battery_state", SIM_BATTERY_QOS)
     probe.wait(lambda: battery.get_subscription_count() >= 1, timeout=60.0, what="drone 4's battery_state subscriber")
     msg = BatteryState()
