@@ -260,7 +260,9 @@ def test_px4_cycle_takes_off_amsl_and_resumes_the_interrupted_item(procs, probe,
     interrupted = int(wait_until(lambda: probe.diag().get("resume_seq"), what="the interrupted item"))
     wait_until(lambda: "RESUMING" in probe.states, timeout=30, what="RESUMING")
     wait_until(lambda: probe.states[-1] == "IDLE", timeout=30, what="cycle end")
-    d = wait_until(lambda: probe.diag().get("last_outcome") == "completed" and probe.diag(), what="completed")
+    # the next /diagnostics after the cycle: 10 s was too short once under a 3-worker suite
+    d = wait_until(lambda: probe.diag().get("last_outcome") == "completed" and probe.diag(), timeout=40.0,
+                   what="completed")
     snap = emu.snapshot()
     assert [c[2] for c in emu.commands_of(TAKEOFF)] == [M.MAV_RESULT_ACCEPTED]
     assert float(d["home_amsl_m"]) == pytest.approx(HOME_ALT, abs=0.01)
